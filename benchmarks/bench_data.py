@@ -36,8 +36,14 @@ def bench_collect(args: argparse.Namespace, root: Path) -> tuple[list[float], Pa
     rates = []
     last = root / "collect-0"
     for r in range(args.repeats):
-        cfg = CollectConfig(task=args.task, samples=args.collect_episodes * 100, image_size=args.size,
-                            camera=args.camera, seed=100 + r, episodes_per_shard=args.collect_episodes)
+        cfg = CollectConfig(
+            task=args.task,
+            samples=args.collect_episodes * 100,
+            image_size=args.size,
+            camera=args.camera,
+            seed=100 + r,
+            episodes_per_shard=args.collect_episodes,
+        )
         last = root / f"collect-{r}"
         t0 = time.perf_counter()
         res = collect(cfg, last, progress=False)
@@ -49,8 +55,16 @@ def bench_render(args: argparse.Namespace, size: int) -> dict[str, float]:
     import metaworld  # noqa: F401
 
     ours = make_env(args.task, render={"size": size, "camera": args.camera}, seed=0)
-    theirs = gym.make("Meta-World/MT1", env_name=args.task, seed=0, render_mode="rgb_array", width=size, height=size,
-                      camera_name=args.camera, disable_env_checker=True)
+    theirs = gym.make(
+        "Meta-World/MT1",
+        env_name=args.task,
+        seed=0,
+        render_mode="rgb_array",
+        width=size,
+        height=size,
+        camera_name=args.camera,
+        disable_env_checker=True,
+    )
     ours.reset(seed=0)
     theirs.reset(seed=0)
     ours.render(), theirs.render()  # create the GL contexts outside the timing
@@ -91,8 +105,11 @@ def bench_read(directory: Path, args: argparse.Namespace) -> dict[str, float]:
             if n >= args.read_pairs:
                 break
         loader_rates.append(n / (time.perf_counter() - t0))
-    return {"random_access_pairs_s": statistics.median(random_rates),
-            "dataloader_pairs_s": statistics.median(loader_rates), "pairs": len(ds)}
+    return {
+        "random_access_pairs_s": statistics.median(random_rates),
+        "dataloader_pairs_s": statistics.median(loader_rates),
+        "pairs": len(ds),
+    }
 
 
 def main() -> None:
@@ -112,24 +129,37 @@ def main() -> None:
     try:
         rates, last = bench_collect(args, root)
         out["collect_transitions_s"] = {"median": statistics.median(rates), "all": rates}
-        print(f"collect in-process, {args.size}px images: median {statistics.median(rates):.1f} transitions/s "
-              f"({', '.join(f'{r:.1f}' for r in rates)})")
+        print(
+            f"collect in-process, {args.size}px images: median {statistics.median(rates):.1f} transitions/s "
+            f"({', '.join(f'{r:.1f}' for r in rates)})"
+        )
         for size in sorted({args.size, 128}):
             r = bench_render(args, size)
             out[f"render_{size}px"] = r
-            print(f"render {size}px {args.camera}: ours {r['ours_ms']:.1f} ms, Metaworld default "
-                  f"{r['metaworld_ms']:.1f} ms a frame -> {r['speedup']:.1f}x")
+            print(
+                f"render {size}px {args.camera}: ours {r['ours_ms']:.1f} ms, Metaworld default "
+                f"{r['metaworld_ms']:.1f} ms a frame -> {r['speedup']:.1f}x"
+            )
         directory = Path(args.dataset) if args.dataset else last
         s = summarize(directory)
-        out["disk"] = {"dataset": str(directory), "transitions": s.transitions, "bytes": s.bytes,
-                       "bytes_per_transition": s.bytes_per_transition, "compression_ratio": s.compression_ratio,
-                       "raw_bytes_per_transition": s.raw_bytes / s.transitions}
-        print(f"on disk ({directory}, {s.transitions} transitions): {s.bytes_per_transition:.0f} bytes/transition, "
-              f"compression ratio {s.compression_ratio:.2f} (raw {s.raw_bytes / s.transitions:.0f} bytes/transition)")
+        out["disk"] = {
+            "dataset": str(directory),
+            "transitions": s.transitions,
+            "bytes": s.bytes,
+            "bytes_per_transition": s.bytes_per_transition,
+            "compression_ratio": s.compression_ratio,
+            "raw_bytes_per_transition": s.raw_bytes / s.transitions,
+        }
+        print(
+            f"on disk ({directory}, {s.transitions} transitions): {s.bytes_per_transition:.0f} bytes/transition, "
+            f"compression ratio {s.compression_ratio:.2f} (raw {s.raw_bytes / s.transitions:.0f} bytes/transition)"
+        )
         r = bench_read(directory, args)
         out["read"] = r
-        print(f"read ({r['pairs']} train pairs): random access {r['random_access_pairs_s']:.0f} pairs/s, "
-              f"DataLoader(batch 64, shuffle, 0 workers) {r['dataloader_pairs_s']:.0f} pairs/s")
+        print(
+            f"read ({r['pairs']} train pairs): random access {r['random_access_pairs_s']:.0f} pairs/s, "
+            f"DataLoader(batch 64, shuffle, 0 workers) {r['dataloader_pairs_s']:.0f} pairs/s"
+        )
     finally:
         shutil.rmtree(root, ignore_errors=True)
     out["loadavg_end"] = os.getloadavg()

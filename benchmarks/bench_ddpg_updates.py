@@ -6,6 +6,10 @@ filled replay buffer as part of each update. Timings alternate between the two, 
 ``--repeats`` times, and report medians and the median ratio.
 
     .venv/bin/python benchmarks/bench_ddpg_updates.py --threads 2 --repeats 5 --updates 200
+
+``--profile`` instead runs each implementation once under ``torch.profiler`` and prints
+where an update's CPU time goes, grouped (matmuls, activations, LayerNorm, optimiser,
+the rest), in milliseconds per update.
 """
 
 from __future__ import annotations
@@ -84,6 +88,31 @@ def sb3(args: argparse.Namespace) -> Callable[[int], None]:
     return run
 
 
+OP_GROUPS = {
+    "matmul": ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm"),
+    "activation": ("aten::silu", "aten::silu_backward", "aten::relu", "aten::clamp_min", "aten::threshold_backward"),
+    "layernorm": ("aten::native_layer_norm", "aten::native_layer_norm_backward", "aten::addcmul"),
+    "optimizer": ("aten::_fused_adam_", "aten::_foreach_lerp_", "aten::lerp_"),
+}
+
+
+def profile(runs: dict[str, Callable[[int], None]], updates: int) -> dict[str, dict[str, float]]:
+    """Milliseconds of self CPU time per update, by op group (``OP_GROUPS``; the rest is "other")."""
+    out = {}
+    for name, run in runs.items():
+        with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU]) as prof:
+            run(updates)
+        groups = dict.fromkeys([*OP_GROUPS, "other"], 0.0)
+        for event in prof.key_averages():
+            if not event.key.startswith("aten::"):
+                continue  # wrapper ranges (Optimizer.step#..., autograd nodes) would count twice
+            group = next((g for g, ops in OP_GROUPS.items() if event.key in ops), "other")
+            groups[group] += event.self_cpu_time_total / 1e3 / updates
+        groups["total"] = sum(groups.values())
+        out[name] = {k: round(v, 2) for k, v in groups.items()}
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--threads", type=int, default=2)
@@ -93,11 +122,15 @@ def main() -> None:
     p.add_argument("--hidden", type=int, default=256)
     p.add_argument("--depth", type=int, default=2)
     p.add_argument("--buffer", type=int, default=20_000)
+    p.add_argument("--profile", action="store_true", help="print ms per update by op group instead")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     runs = {"clipmotion": ours(args), "sb3_td3": sb3(args)}
     for run in runs.values():
         run(20)  # warm-up
+    if args.profile:
+        print(json.dumps({"config": vars(args), "ms_per_update": profile(runs, args.updates)}, indent=1))
+        return
     rates: dict[str, list[float]] = {k: [] for k in runs}
     ratios = []
     for _ in range(args.repeats):

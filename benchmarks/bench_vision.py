@@ -27,8 +27,13 @@ import torch.nn.functional as F
 from clipmotion.envs import RenderConfig
 from clipmotion.vision.model import ImageCLIP, ModelConfig, PretrainedSource, quiet_open_clip, tokenizer
 
-TEXTS = ["an unwanted motion of the robot arm", "reach the puck", "grasp the puck", "move the puck to the goal",
-         "the puck is at the goal"]
+TEXTS = [
+    "an unwanted motion of the robot arm",
+    "reach the puck",
+    "grasp the puck",
+    "move the puck to the goal",
+    "the puck is at the goal",
+]
 
 
 def build(arch: str, size: int) -> ImageCLIP:
@@ -81,23 +86,35 @@ def main() -> None:
     p.add_argument("--json", default="", help="also write the results here")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
-    out = {"threads": args.threads, "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-           "cuda": torch.cuda.is_available(), "loadavg_start": os.getloadavg()[0], "torch": torch.__version__}
+    out = {
+        "threads": args.threads,
+        "cpu": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "cuda": torch.cuda.is_available(),
+        "loadavg_start": os.getloadavg()[0],
+        "torch": torch.__version__,
+    }
     runs = [
         ("inference small 64px (pairs/s, batch 100)", lambda: inference("small", 64, 100, args.repeats)),
-        ("inference RN50-quickgelu 224px (pairs/s, batch 100)",
-         lambda: inference("RN50-quickgelu", 224, 100, args.rn50_repeats)),
+        (
+            "inference RN50-quickgelu 224px (pairs/s, batch 100)",
+            lambda: inference("RN50-quickgelu", 224, 100, args.rn50_repeats),
+        ),
         ("fine-tune small 64px (pairs/s, batch 64)", lambda: training("small", 64, 64, args.repeats)),
-        ("fine-tune RN50-quickgelu 224px (pairs/s, batch 16)",
-         lambda: training("RN50-quickgelu", 224, 16, args.rn50_repeats)),
+        (
+            "fine-tune RN50-quickgelu 224px (pairs/s, batch 16)",
+            lambda: training("RN50-quickgelu", 224, 16, args.rn50_repeats),
+        ),
     ]
     for name, fn in runs:
         rates = fn()
         out[name] = {"median": statistics.median(rates), "runs": [round(r, 2) for r in rates]}
         print(f"{name:<55} median {statistics.median(rates):8.1f}   runs {[round(r, 1) for r in rates]}", flush=True)
     out["loadavg_end"] = os.getloadavg()[0]
-    print(f"threads {args.threads}, load average {out['loadavg_start']:.1f} -> {out['loadavg_end']:.1f}, "
-          f"GPU: {'yes' if out['cuda'] else 'none'}")
+    print(
+        f"threads {args.threads}, load average {out['loadavg_start']:.1f} -> {out['loadavg_end']:.1f}, "
+        f"GPU: {'yes' if out['cuda'] else 'none'}"
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)
