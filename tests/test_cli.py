@@ -44,6 +44,7 @@ def test_label_json_document_fields(capsys):
     [
         (["label", "--task", "fly-v3"], "unknown task 'fly-v3'; known tasks: button-press-v3"),
         (["label", "--task", "pick-place-v3", "--episodes", "0"], "episodes must be >= 1"),
+        (["label", "--task", "pick-place-v3", "--policy", "scripted"], "neither expert, noisy, random nor a training"),
     ],
 )
 def test_bad_input_is_one_clear_line_and_status_2(argv, message):
@@ -51,3 +52,20 @@ def test_bad_input_is_one_clear_line_and_status_2(argv, message):
     assert proc.returncode == 2
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_label_a_trained_agent_from_its_run_folder(tmp_path, capsys):
+    """``--policy RUN_DIR`` labels the episodes of the agent saved in that run."""
+    from clipmotion.agents import DDPGAgent, DDPGConfig
+    from clipmotion.experiments.run_dir import RunDir
+    from clipmotion.experiments.trainer import TrainConfig
+
+    cfg = TrainConfig(task="button-press-v3", agent=DDPGConfig(hidden_dim=16, feature_dim=8))
+    run = RunDir.create(tmp_path / "run", cfg.to_dict())
+    agent = DDPGAgent(39, 4, cfg.agent, seed=0)
+    run.save_checkpoint(100, agent.state_dict(), {"samples": 100}, lambda p: p.write_bytes(b""))
+    argv = ["label", "--task", "button-press-v3", "--policy", str(tmp_path / "run"), "--episodes", "1", "--json"]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["policy"] == f"agent:{tmp_path / 'run'}"
+    assert len(doc["episodes"][0]["labels"]) == 100

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from clipmotion.data import resolve_policy_name
 from clipmotion.envs import RenderConfig
-from clipmotion.experiments.episode_video import annotate, policy_name, record, write_video
+from clipmotion.experiments.episode_video import annotate, record, write_video
 from clipmotion.rewards import MotionLabeller
 from clipmotion.tasks import load_task
 
@@ -64,5 +65,5 @@ def test_bad_inputs(tmp_path):
     with pytest.raises(ValueError, match=r"unknown video format '.avi'; allowed: .gif, .mp4"):
         write_video([Image.new("RGB", (8, 8))], tmp_path / "x.avi")
     with pytest.raises(ValueError, match="neither expert, noisy, random nor a training run folder"):
-        policy_name(str(tmp_path / "no-such-run"))
+        resolve_policy_name(str(tmp_path / "no-such-run"))
     assert not list(tmp_path.iterdir()), "nothing half-written left behind"

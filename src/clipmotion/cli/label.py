@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from clipmotion.data import POLICIES
+from clipmotion.data import POLICIES, resolve_policy_name
 from clipmotion.data.labelling import goal_agreement, label_episodes, label_fractions, timeline
 from clipmotion.tasks import TaskSpec, load_task
 
@@ -13,7 +13,11 @@ from clipmotion.tasks import TaskSpec, load_task
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("label", help="label the transitions of policy episodes with the task's motions")
     p.add_argument("--task", required=True, help="a shipped task name or the path of a .toml spec")
-    p.add_argument("--policy", choices=POLICIES, default="expert")
+    p.add_argument(
+        "--policy",
+        default="expert",
+        help=f"{', '.join(POLICIES)}, or a training run folder RUN_DIR[@CHECKPOINT] (its trained agent)",
+    )
     p.add_argument("--episodes", type=int, default=3)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episode-steps", type=int, default=100, help="steps per episode (Metaworld allows up to 500)")
@@ -80,7 +84,7 @@ def print_report(doc: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     task = load_task(args.task)
-    doc = report(task, args.policy, args.episodes, args.seed, args.episode_steps)
+    doc = report(task, resolve_policy_name(args.policy), args.episodes, args.seed, args.episode_steps)
     if args.json:
         print(json.dumps(doc))
     else:

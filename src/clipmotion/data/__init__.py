@@ -13,6 +13,7 @@ from clipmotion.data.policies import (
     PolicyMix,
     RandomPolicy,
     make_policy,
+    resolve_policy_name,
 )
 from clipmotion.data.rollout import Episode, rollout
 
@@ -26,5 +27,6 @@ __all__ = [
     "PolicyMix",
     "RandomPolicy",
     "make_policy",
+    "resolve_policy_name",
     "rollout",
 ]

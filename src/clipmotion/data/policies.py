@@ -137,8 +137,10 @@ class AgentPolicy:
         agent_state, _ = load_checkpoint(self.checkpoint)
         self._agent = DDPGAgent(task.obs_dim, ACTION_DIM, config.agent, seed=config.seed, actor_only=True)
         self._agent.load_actor_state(
-            {**{f"encoder.{k}": v for k, v in agent_state["encoder"].items()},
-             **{f"actor.{k}": v for k, v in agent_state["actor"].items()}}
+            {
+                **{f"encoder.{k}": v for k, v in agent_state["encoder"].items()},
+                **{f"actor.{k}": v for k, v in agent_state["actor"].items()},
+            }
         )
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -164,6 +166,16 @@ def check_policy_name(name: str) -> str:
     if name in POLICIES or (name.startswith(AGENT_PREFIX) and len(name) > len(AGENT_PREFIX)):
         return name
     raise ValueError(f"unknown policy {name!r}; allowed: {', '.join(POLICIES)} or agent:RUN_DIR")
+
+
+def resolve_policy_name(policy: str) -> str:
+    """A command-line policy: a built-in name, ``agent:RUN_DIR[@CKPT]``, or a bare training run
+    folder (``RUN_DIR[@CKPT]``, which becomes ``agent:RUN_DIR[@CKPT]``)."""
+    if policy in POLICIES or policy.startswith(AGENT_PREFIX):
+        return check_policy_name(policy)
+    if Path(policy.partition("@")[0]).is_dir():
+        return f"{AGENT_PREFIX}{policy}"
+    raise ValueError(f"policy {policy!r} is neither {', '.join(POLICIES)} nor a training run folder")
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from clipmotion.data import make_policy
+from clipmotion.data import make_policy, resolve_policy_name
 from clipmotion.envs import FastRenderer, RenderConfig, make_env
 from clipmotion.rewards import MotionLabeller, RewardModel, Transitions
 from clipmotion.tasks import TaskSpec
@@ -37,15 +37,6 @@ class AnnotatedEpisode:
     success: np.ndarray
 
 
-def policy_name(policy: str) -> str:
-    """``expert``/``noisy``/``random``, or a run folder (becomes ``agent:RUN_DIR``)."""
-    if policy in ("expert", "noisy", "random") or policy.startswith("agent:"):
-        return policy
-    if Path(policy.partition("@")[0]).is_dir():
-        return f"agent:{policy}"
-    raise ValueError(f"policy {policy!r} is neither expert, noisy, random nor a training run folder")
-
-
 def record(
     task: TaskSpec,
     policy: str,
@@ -57,7 +48,7 @@ def record(
 ) -> AnnotatedEpisode:
     """Run one episode, rendering display frames (and the image model's own frames)."""
     env = make_env(task, episode_steps=episode_steps, render={"size": size, "camera": camera}, seed=seed)
-    actor = make_policy(policy_name(policy), task, np.random.default_rng(seed))
+    actor = make_policy(resolve_policy_name(policy), task, np.random.default_rng(seed))
     model_renderer = None
     if image_model is not None:
         config: RenderConfig = image_model.render_config  # type: ignore[attr-defined]
