@@ -110,6 +110,14 @@ def test_write_report(runs, tmp_path):
     assert "| window-close-v3 | 150K | not reached |" in text
     assert "| CLIP-Motion (state) | 2 | 150K | 0.85 [" in text
     assert "Metaworld v2" in text
+    assert "different task sets" not in text  # both rewards cover the same two tasks
+
+
+def test_rewards_on_different_task_sets_are_flagged(runs, tmp_path):
+    make_run(runs, "button-press-v3", "zsrm", 0, [0.1, 0.2, 0.3])
+    text = write_report(runs, tmp_path / "out", reps=50).read_text()
+    assert "| ZSRM | 1 | 150K | 0.30 [" in text
+    assert "different task sets" in text
 
 
 def test_missing_metrics_file_is_named(runs):

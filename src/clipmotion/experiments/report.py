@@ -458,6 +458,12 @@ def write_report(
                 f"| {REWARD_LABEL.get(a.reward, a.reward)} | {a.tasks} | {_fmt_samples(int(a.points[-1]))} | "
                 f"{a.iqm[-1]:.2f} [{a.lo[-1]:.2f}, {a.hi[-1]:.2f}] |"
             )
+    if len({a.tasks for a in aggs if len(a.points)}) > 1:
+        lines += [
+            "",
+            "The rewards above were run on different numbers of tasks, so their IQMs average over "
+            "different task sets; compare them per task in the tables above.",
+        ]
     lines += ["", "## Runs", "", "| task | reward | seeds | evaluations |", "|---|---|---|---|"]
     for s in stats:
         lines.append(f"| {s.task} | {s.reward} | {', '.join(map(str, s.seeds))} | {len(s.points)} |")
