@@ -254,6 +254,7 @@ REWARD_LABEL = {
     "default": "Metaworld default",
 }
 REWARD_COLOR = {"motion-state": "C0", "motion-image": "C2", "zsrm": "C3", "default": "C1"}
+REWARD_MARKER = {"motion-state": "o", "motion-image": "s", "zsrm": "^", "default": "D"}
 
 
 def _order(rewards: Iterable[str]) -> list[str]:
@@ -286,10 +287,12 @@ def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric
     xmax = max(s.points.max() for s in stats)
     for ax, task in zip(axes.ravel(), tasks, strict=False):
         mine = {s.reward: s for s in stats if s.task == task}
-        for s in (mine[r] for r in _order(mine)):
+        for i, s in enumerate(mine[r] for r in _order(mine)):
             color = REWARD_COLOR.get(s.reward)
-            label = f"{REWARD_LABEL.get(s.reward, s.reward)} (n={len(s.seeds)})"
-            ax.plot(s.points, s.mean, marker="o", ms=3, color=color, label=label)
+            # Markers shrink in drawing order, so curves that coincide (all at 0, say) stay visible.
+            marker = REWARD_MARKER.get(s.reward, "o")
+            ax.plot(s.points, s.mean, marker=marker, ms=max(7.0 - 1.5 * i, 2.5), color=color,
+                    label=REWARD_LABEL.get(s.reward, s.reward))  # fmt: skip
             ax.fill_between(s.points, s.lo, s.hi, color=color, alpha=0.2, linewidth=0)
         for algo, style in zip(ANCHOR_ALGOS, (":", "--"), strict=True):
             curve = anchor_curve(algo, task, anchors)
@@ -298,7 +301,9 @@ def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric
                 keep = np.arange(len(x)) <= np.searchsorted(x, xmax)  # through the first point past xmax
                 ax.plot(x[keep], y[keep], style, color="grey", lw=1.2, marker="x", ms=4,
                         label=f"{ANCHOR_LABEL[algo]} (published, Metaworld v2, agent steps ×2)")  # fmt: skip
-        ax.set_title(task)
+        seeds = sorted({len(s.seeds) for s in mine.values()})
+        ax.set_title(f"{task} ({'–'.join(map(str, (seeds[0], seeds[-1]) if len(seeds) > 1 else seeds))} "
+                     f"seed{'s' if seeds[-1] > 1 else ''})")  # fmt: skip
         ax.set_xlim(0, xmax * 1.04)
         ax.xaxis.set_major_formatter(_k_formatter())
         ax.set_ylim(-0.03, 1.03)
