@@ -361,12 +361,12 @@ def plot_aggregate(aggs: list[Aggregate], out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for a in aggs:
-        if not len(a.points):
-            continue
+    shown = [a for a in aggs if len(a.points)]
+    for i, a in enumerate(shown):
         color = REWARD_COLOR.get(a.reward)
-        label = f"{REWARD_LABEL.get(a.reward, a.reward)} ({a.tasks} tasks)"
-        ax.plot(a.points, a.iqm, marker="o", ms=3, color=color, label=label)
+        label = f"{REWARD_LABEL.get(a.reward, a.reward)} ({a.tasks} task{'s' if a.tasks != 1 else ''})"
+        marker = REWARD_MARKER.get(a.reward, "o")
+        ax.plot(a.points, a.iqm, marker=marker, ms=max(7.0 - 1.5 * i, 2.5), color=color, label=label)
         ax.fill_between(a.points, a.lo, a.hi, color=color, alpha=0.2, linewidth=0)
     ax.set_ylim(-0.03, 1.03)
     ax.xaxis.set_major_formatter(_k_formatter())
