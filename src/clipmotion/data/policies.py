@@ -150,15 +150,14 @@ class AgentPolicy:
 
 def make_policy(name: str, task: TaskSpec, rng: np.random.Generator, noise: NoiseConfig | None = None) -> Policy:
     """One of :data:`POLICIES` by name, or ``agent:RUN_DIR``."""
+    check_policy_name(name)
     if name == "expert":
         return ExpertPolicy(task)
     if name == "noisy":
         return NoisyExpertPolicy(task, rng, noise)
     if name == "random":
         return RandomPolicy(rng)
-    if name.startswith(AGENT_PREFIX) and len(name) > len(AGENT_PREFIX):
-        return AgentPolicy(name[len(AGENT_PREFIX) :], task)
-    raise ValueError(f"unknown policy {name!r}; allowed: {', '.join(POLICIES)} or agent:RUN_DIR")
+    return AgentPolicy(name[len(AGENT_PREFIX) :], task)
 
 
 def check_policy_name(name: str) -> str:

@@ -24,6 +24,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -257,6 +258,12 @@ REWARD_COLOR = {"motion-state": "C0", "motion-image": "C2", "zsrm": "C3", "defau
 REWARD_MARKER = {"motion-state": "o", "motion-image": "s", "zsrm": "^", "default": "D"}
 
 
+def _line_style(reward: str, i: int) -> dict[str, Any]:
+    """Colour and marker of a reward's curve; markers shrink with the drawing order ``i``, so
+    curves that coincide (all at 0, say) stay visible."""
+    return {"color": REWARD_COLOR.get(reward), "marker": REWARD_MARKER.get(reward, "o"), "ms": max(7.0 - 1.5 * i, 2.5)}
+
+
 def _order(rewards: Iterable[str]) -> list[str]:
     rewards = set(rewards)
     return [r for r in REWARD_ORDER if r in rewards] + sorted(rewards - set(REWARD_ORDER))
@@ -288,12 +295,9 @@ def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric
     for ax, task in zip(axes.ravel(), tasks, strict=False):
         mine = {s.reward: s for s in stats if s.task == task}
         for i, s in enumerate(mine[r] for r in _order(mine)):
-            color = REWARD_COLOR.get(s.reward)
-            # Markers shrink in drawing order, so curves that coincide (all at 0, say) stay visible.
-            marker = REWARD_MARKER.get(s.reward, "o")
-            ax.plot(s.points, s.mean, marker=marker, ms=max(7.0 - 1.5 * i, 2.5), color=color,
-                    label=REWARD_LABEL.get(s.reward, s.reward))  # fmt: skip
-            ax.fill_between(s.points, s.lo, s.hi, color=color, alpha=0.2, linewidth=0)
+            style = _line_style(s.reward, i)
+            ax.plot(s.points, s.mean, label=REWARD_LABEL.get(s.reward, s.reward), **style)
+            ax.fill_between(s.points, s.lo, s.hi, color=style["color"], alpha=0.2, linewidth=0)
         for algo, style in zip(ANCHOR_ALGOS, (":", "--"), strict=True):
             curve = anchor_curve(algo, task, anchors)
             if curve is not None:
@@ -301,9 +305,8 @@ def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric
                 keep = np.arange(len(x)) <= np.searchsorted(x, xmax)  # through the first point past xmax
                 ax.plot(x[keep], y[keep], style, color="grey", lw=1.2, marker="x", ms=4,
                         label=f"{ANCHOR_LABEL[algo]} (published, Metaworld v2, agent steps ×2)")  # fmt: skip
-        seeds = sorted({len(s.seeds) for s in mine.values()})
-        ax.set_title(f"{task} ({'–'.join(map(str, (seeds[0], seeds[-1]) if len(seeds) > 1 else seeds))} "
-                     f"seed{'s' if seeds[-1] > 1 else ''})")  # fmt: skip
+        lo, hi = min(len(s.seeds) for s in mine.values()), max(len(s.seeds) for s in mine.values())
+        ax.set_title(f"{task} ({lo if lo == hi else f'{lo}–{hi}'} seed{'s' if hi > 1 else ''})")
         ax.set_xlim(0, xmax * 1.04)
         ax.xaxis.set_major_formatter(_k_formatter())
         ax.set_ylim(-0.03, 1.03)
@@ -363,11 +366,10 @@ def plot_aggregate(aggs: list[Aggregate], out: Path) -> Path:
     fig, ax = plt.subplots(figsize=(6, 4))
     shown = [a for a in aggs if len(a.points)]
     for i, a in enumerate(shown):
-        color = REWARD_COLOR.get(a.reward)
+        style = _line_style(a.reward, i)
         label = f"{REWARD_LABEL.get(a.reward, a.reward)} ({a.tasks} task{'s' if a.tasks != 1 else ''})"
-        marker = REWARD_MARKER.get(a.reward, "o")
-        ax.plot(a.points, a.iqm, marker=marker, ms=max(7.0 - 1.5 * i, 2.5), color=color, label=label)
-        ax.fill_between(a.points, a.lo, a.hi, color=color, alpha=0.2, linewidth=0)
+        ax.plot(a.points, a.iqm, label=label, **style)
+        ax.fill_between(a.points, a.lo, a.hi, color=style["color"], alpha=0.2, linewidth=0)
     ax.set_ylim(-0.03, 1.03)
     ax.xaxis.set_major_formatter(_k_formatter())
     ax.set_xlabel("environment samples")

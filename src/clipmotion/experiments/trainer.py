@@ -34,6 +34,7 @@ from clipmotion.experiments.replay import ReplayBuffer
 from clipmotion.experiments.rewards import build_reward
 from clipmotion.experiments.run_dir import RunDir, load_checkpoint
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
+from clipmotion.rewards import RewardModel
 from clipmotion.tasks import load_task
 
 
@@ -82,9 +83,9 @@ class TrainConfig:
     """CPUs given to ``ray.init``; 0 = ``workers``."""
     render_size: int | None = None
     """Frame size for image reward models (``needs_frames``); None = the size the model
-    was trained on (its ``render_config``), else 128."""
+    was trained on (its ``render_config``), else :class:`RenderConfig`'s default (128)."""
     camera: str | None = None
-    """Camera for image reward models; None = the model's, else corner2."""
+    """Camera for image reward models; None = the model's, else :class:`RenderConfig`'s (corner2)."""
     torch_threads: int = 1
     """``torch.set_num_threads`` of the learner and of each worker."""
     keep_replay: int = 1
@@ -120,7 +121,7 @@ class TrainConfig:
         _int("ray_num_cpus", self.ray_num_cpus, 0)
         _int("torch_threads", self.torch_threads, 1)
         _int("keep_replay", self.keep_replay, 1)
-        RenderConfig(self.render_size or 128, self.camera or "corner2")  # validates size and camera
+        RenderConfig(self.render_size or RenderConfig.size, self.camera or RenderConfig.camera)  # validates both
         if not isinstance(self.agent, DDPGConfig):
             raise ValueError(f"agent must be a DDPGConfig, got {type(self.agent).__name__}")
 
@@ -156,8 +157,8 @@ Callback = Callable[[dict[str, Any]], None]
 def _render_for(model: Any, cfg: TrainConfig) -> dict[str, Any]:
     """The frames an image reward model needs: its own render config unless overridden."""
     trained: RenderConfig | None = getattr(model, "render_config", None)
-    size = cfg.render_size or (trained.size if trained else 128)
-    camera = cfg.camera or (trained.camera if trained else "corner2")
+    base = trained or RenderConfig()
+    size, camera = cfg.render_size or base.size, cfg.camera or base.camera
     if trained is not None and (size, camera) != (trained.size, trained.camera):
         raise ValueError(
             f"reward {cfg.reward!r}: its model was trained on {trained.size} px frames of camera "
@@ -169,12 +170,15 @@ def _render_for(model: Any, cfg: TrainConfig) -> dict[str, Any]:
 class Trainer:
     """Owns the agent, replay buffer, sampler, evaluator and run folder of one run."""
 
-    def __init__(self, config: TrainConfig, run: RunDir, checkpoint: Path | None = None) -> None:
+    def __init__(
+        self, config: TrainConfig, run: RunDir, checkpoint: Path | None = None, reward_model: RewardModel | None = None
+    ) -> None:
+        """``reward_model``: the one built from ``config`` already (:meth:`create` has), else built here."""
         self.config = cfg = config
         self.run = run
         torch.set_num_threads(cfg.torch_threads)
         self.task = load_task(cfg.task)
-        self.reward_model = build_reward(cfg.reward, self.task, cfg.reward_options)
+        self.reward_model = reward_model or build_reward(cfg.reward, self.task, cfg.reward_options)
         needs_frames = bool(self.reward_model.needs_frames)
         spec = WorkerSpec(
             task=cfg.task,
@@ -213,7 +217,7 @@ class Trainer:
         if model.needs_frames:  # creating the folder
             _render_for(model, config)
         run = RunDir.create(out, config.to_dict())
-        return cls(config, run)
+        return cls(config, run, reward_model=model)
 
     @classmethod
     def resume(cls, path: str | Path, steps: int | None = None) -> Trainer:
