@@ -49,6 +49,9 @@ class DDPGConfig:
     """Adam learning rate of actor, critics and encoder (DrQ-v2: 1e-4)."""
     discount: float = 0.99
     """γ of the TD target."""
+    n_step: int = 1
+    """Rewards summed in the TD target, ``y = Σ_{i<n} γⁱ r_{t+i} + γⁿ · min_k Q̄_k(s_{t+n}, ·)``
+    (never across an episode's end); 1 = the one-step target, DrQ-v2: 3."""
     tau: float = 0.01
     """Polyak rate: θ̄ ← (1 − τ)·θ̄ + τ·θ after every update (DrQ-v2: 0.01)."""
     action_l2: float = 1e-3
@@ -63,7 +66,7 @@ class DDPGConfig:
     """Clip of the target-policy smoothing noise (DrQ-v2: 0.3); 0 disables smoothing."""
 
     def __post_init__(self) -> None:
-        for name in ("hidden_dim", "feature_dim", "encoder_depth", "actor_depth", "critic_depth"):
+        for name in ("hidden_dim", "feature_dim", "encoder_depth", "actor_depth", "critic_depth", "n_step"):
             _positive_int(name, getattr(self, name))
         _positive_int("std_decay_samples", self.std_decay_samples, minimum=0)
         _in_range("lr", self.lr, 0.0, 1.0, low_open=True)

@@ -5,8 +5,11 @@ Reinforcement Learning" (DrQ-v2, ``drqv2.py``: the agent API, the encoder traine
 the critic, the linear std schedule); Fujimoto et al. 2018 (TD3: clipped double Q and
 target-policy smoothing); Dang & Edelkamp (CLIP-Motion: LayerNorm, SiLU, λ·mean‖a‖²).
 
-* critic target ``y = r + γ · not_done · min(Q̄1, Q̄2)(s', π(s') + ε)``, with ε the
-  clipped smoothing noise (``target_noise_clip=0``: ε = 0);
+* critic target ``y = r + γᵏ · not_done · min(Q̄1, Q̄2)(s', π(s') + ε)``, with ε the
+  clipped smoothing noise (``target_noise_clip=0``: ε = 0). For an n-step batch
+  (``DDPGConfig.n_step``, built by the replay buffer) ``r = Σ_{i<k} γⁱ r_{t+i}``, ``s'`` is
+  ``s_{t+k}`` and ``k ≤ n`` is shorter where the episode ended first; ``k = 1`` is the
+  one-step target;
 * critic loss ``Σ_k mean (Q_k(s, a) − y)²`` trains the critics *and* the encoder;
 * actor loss ``−mean min(Q1, Q2)(s, π(s)) + λ · mean ‖π(s)‖²`` on detached features, so
   the encoder gets no gradient from it;
@@ -45,6 +48,8 @@ class Batch(NamedTuple):
     """``(B, obs_dim)`` state s'."""
     not_done: torch.Tensor
     """``(B,)`` 0 where s' is terminal (no bootstrap), else 1; a time-limit truncation is not terminal."""
+    discount: torch.Tensor | None = None
+    """``(B,)`` γᵏ for a k-step return in ``reward``; None = ``DDPGConfig.discount`` (one step)."""
 
 
 def _adam(params: list[nn.Parameter], lr: float) -> torch.optim.Adam:
@@ -114,7 +119,7 @@ class DDPGAgent:
 
     # ---------------------------------------------------------------- losses
     def td_target(self, batch: Batch, step: int) -> torch.Tensor:
-        """``(B,)`` TD target ``r + γ · not_done · min_k Q̄_k(s', π(s') + ε)``, without grad."""
+        """``(B,)`` TD target ``r + γᵏ · not_done · min_j Q̄_j(s', π(s') + ε)``, without grad."""
         cfg = self.config
         with torch.no_grad():
             next_feature = self.encoder(batch.next_obs)  # (B, F)
@@ -125,7 +130,8 @@ class DDPGAgent:
                 noise = (noise * std).clamp_(-cfg.target_noise_clip, cfg.target_noise_clip)
                 next_action = (next_action + noise).clamp_(-1.0, 1.0)
             target_q = self.critic_target(next_feature, next_action).min(dim=0).values  # (B,)
-            return batch.reward + cfg.discount * batch.not_done * target_q
+            discount = cfg.discount if batch.discount is None else batch.discount  # γ or (B,) γᵏ
+            return batch.reward + discount * batch.not_done * target_q
 
     def actor_loss(self, feature: torch.Tensor) -> torch.Tensor:
         """``−mean min(Q1, Q2)(s, π(s)) + λ · mean ‖π(s)‖²`` on *detached* features."""

@@ -101,17 +101,48 @@ class ReplayBuffer:
             self.reward[sl] = reward_model.rewards(self._transitions(sl))
         self.reward_name = reward_model.name
 
-    def sample(self, batch_size: int, rng: np.random.Generator, device: str | torch.device = "cpu") -> Batch:
-        """A uniform batch (with replacement) as float32 tensors."""
+    def sample(
+        self,
+        batch_size: int,
+        rng: np.random.Generator,
+        device: str | torch.device = "cpu",
+        n_step: int = 1,
+        discount: float = 0.99,
+    ) -> Batch:
+        """A uniform batch (with replacement) as float32 tensors.
+
+        ``n_step > 1`` gives n-step transitions: ``reward = Σ_{i<k} γⁱ r_{t+i}``,
+        ``next_obs = s_{t+k}`` and ``discount = γᵏ``, where ``k = n`` unless the episode
+        ends first (a truncation or terminal at step ``t+k-1``, or the newest stored
+        transition): rewards are never summed across an episode boundary. A truncated
+        end bootstraps from its last state (``not_done = 1``), a terminal one does not.
+        ``n_step = 1`` gives exactly the one-step batch (``discount = None``: the agent's γ).
+        """
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer")
+        if not isinstance(n_step, int) or isinstance(n_step, bool) or n_step < 1:
+            raise ValueError(f"n_step must be an integer >= 1, got {n_step!r}")
         idx = rng.integers(0, self.size, batch_size)
+        reward, last, steps = self.reward[idx], idx, np.ones(batch_size, np.int64)
+        if n_step > 1:
+            reward = reward.astype(np.float64)
+            ended = self.terminated | self.truncated
+            newest = (self.pos - 1) % self.capacity
+            alive = np.ones(batch_size, bool)
+            for k in range(1, n_step):
+                alive &= ~ended[last] & (last != newest)  # the step before k closed no episode
+                nxt = (last + 1) % self.capacity
+                reward = reward + np.where(alive, discount**k * self.reward[nxt], 0.0)
+                last = np.where(alive, nxt, last)
+                steps += alive
+            reward = reward.astype(np.float32)
         return Batch(
             obs=torch.from_numpy(self.obs[idx]).to(device),
             action=torch.from_numpy(self.action[idx]).to(device),
-            reward=torch.from_numpy(self.reward[idx]).to(device),
-            next_obs=torch.from_numpy(self.next_obs[idx]).to(device),
-            not_done=torch.from_numpy(1.0 - self.terminated[idx].astype(np.float32)).to(device),
+            reward=torch.from_numpy(np.ascontiguousarray(reward)).to(device),
+            next_obs=torch.from_numpy(self.next_obs[last]).to(device),
+            not_done=torch.from_numpy(1.0 - self.terminated[last].astype(np.float32)).to(device),
+            discount=None if n_step == 1 else torch.from_numpy((discount**steps).astype(np.float32)).to(device),
         )
 
     # ------------------------------------------------------------- persistence

@@ -324,7 +324,10 @@ class Trainer:
                 t1 = time.perf_counter()
                 n_updates = 0 if self.samples < cfg.warmup_samples else cfg.updates_per_episode * len(episodes)
                 for _ in range(n_updates):
-                    metrics = self.agent.update(self.buffer.sample(cfg.batch_size, self.rng), self.samples)
+                    batch = self.buffer.sample(
+                        cfg.batch_size, self.rng, n_step=cfg.agent.n_step, discount=cfg.agent.discount
+                    )
+                    metrics = self.agent.update(batch, self.samples)
                 self.updates += n_updates
                 t_update = time.perf_counter() - t1
                 self.wall_s = time.perf_counter() - start
