@@ -11,7 +11,7 @@ RenderConfig(size=64, camera='corner2')
 
 from clipmotion.vision.checkpoint import ImageClassifier, ModelCard, load_model, read_card, save_model
 from clipmotion.vision.model import ImageCLIP, ModelConfig, PretrainedSource, expand_input_channels, resolve_pretrained
-from clipmotion.vision.pairs import PairSet, collect_pairs
+from clipmotion.vision.pairs import PairSet
 from clipmotion.vision.reward import MotionImageReward, ZSRMReward
 from clipmotion.vision.texts import UNWANTED_TEXT, class_texts
 from clipmotion.vision.train import FinetuneConfig, finetune
@@ -28,7 +28,6 @@ __all__ = [
     "PretrainedSource",
     "ZSRMReward",
     "class_texts",
-    "collect_pairs",
     "expand_input_channels",
     "finetune",
     "load_model",

@@ -65,6 +65,3 @@ def read_split(
     render = RenderConfig(size=int(parts[0][0].shape[1]), camera=str(camera))
     return PairSet.from_episodes(parts, render, ds.task.name)
 
-
-def read_dataset(data_dir: Path, task: TaskSpec | None) -> PairSet:
-    return read_split(data_dir, task, "all")

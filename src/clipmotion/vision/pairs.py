@@ -4,24 +4,18 @@
 pair ``t`` as frames ``t, t+1``, so a pair costs one frame of memory, not two. Labels are
 the state labeller's motion indices (``MotionLabeller``), computed from the states.
 
-Sources:
-
-* :func:`collect_pairs` renders fresh episodes (tests, small experiments);
-* :func:`load_pairs` reads a dataset folder written by ``clipmotion collect``
-  (the data package's HDF5 shards) through ``clipmotion.data``'s loader when present.
+A dataset folder written by ``clipmotion collect`` becomes a PairSet through
+:func:`clipmotion.vision.datasets.read_split`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from clipmotion.envs import RenderConfig, make_env
-from clipmotion.rewards import MotionLabeller
-from clipmotion.tasks import TaskSpec
+from clipmotion.envs import RenderConfig
 
 
 @dataclass(frozen=True)
@@ -120,78 +114,3 @@ class PairSet:
     def class_counts(self, classes: int, targets: np.ndarray | None = None) -> np.ndarray:
         y = self.labels if targets is None else targets
         return np.bincount(y, minlength=classes)
-
-
-def concat(parts: Sequence[PairSet]) -> PairSet:
-    """One PairSet of several (same task and render config), episode ids kept distinct."""
-    if not parts:
-        raise ValueError("nothing to concatenate")
-    offset, ep_offset = 0, 0
-    firsts, episodes = [], []
-    for p in parts:
-        if p.render != parts[0].render or p.task != parts[0].task:
-            raise ValueError("PairSets of different tasks or render configs cannot be joined")
-        firsts.append(p.first + offset)
-        episodes.append(p.episodes + ep_offset)
-        offset += len(p.frames)
-        ep_offset += int(p.episodes.max()) + 1 if len(p) else 0
-    return PairSet(
-        np.concatenate([p.frames for p in parts]),
-        np.concatenate(firsts),
-        np.concatenate([p.labels for p in parts]),
-        np.concatenate([p.policies for p in parts]),
-        np.concatenate(episodes),
-        parts[0].render,
-        parts[0].task,
-    )
-
-
-def from_episodes(
-    task: TaskSpec,
-    episodes: Iterable[tuple[np.ndarray, np.ndarray, str]],
-    render: RenderConfig,
-) -> PairSet:
-    """Build from ``(frames (T+1, H, W, 3), observations (T+1, D), policy)`` per episode."""
-    labeller = MotionLabeller(task)
-
-    def labelled() -> Iterable[tuple[np.ndarray, np.ndarray, str, int]]:
-        for i, (fr, observations, policy) in enumerate(episodes):
-            if len(observations) != len(fr):
-                raise ValueError(f"episode {i}: {len(fr)} frames but {len(observations)} states")
-            yield fr, labeller.labels(observations[:-1], observations[1:]), policy, i
-
-    return PairSet.from_episodes(labelled(), render, task.name)
-
-
-def collect_pairs(
-    task: TaskSpec,
-    episodes: Mapping[str, int],
-    render: RenderConfig | dict,
-    seed: int = 0,
-    episode_steps: int = 100,
-) -> PairSet:
-    """Render ``episodes[policy]`` episodes of each policy and label them with the states."""
-    from clipmotion.data import make_policy, rollout
-
-    render = RenderConfig.coerce(render)
-    env = make_env(task, episode_steps=episode_steps, render=render, seed=seed)
-    rng = np.random.default_rng(seed)
-    out = []
-    try:
-        k = 0
-        for policy, count in episodes.items():
-            actor = make_policy(policy, task, rng)
-            for _ in range(count):
-                ep = rollout(env, actor, seed=seed + k, render=True)
-                out.append((ep.frames, ep.observations, policy))
-                k += 1
-    finally:
-        env.close()
-    return from_episodes(task, out, render)
-
-
-def load_pairs(data_dir: str | Path, task: TaskSpec) -> PairSet:
-    """All labelled pairs of ``task`` in a dataset folder (see :mod:`clipmotion.vision.datasets`)."""
-    from clipmotion.vision.datasets import read_dataset
-
-    return read_dataset(Path(data_dir), task)
