@@ -46,6 +46,9 @@ class ExpertPolicy:
     def act(self, obs: np.ndarray) -> np.ndarray:
         import warnings
 
+        # A copy: some scripted policies edit their input in place (door-open-v3 does
+        # ``pos_door[0] -= 0.05`` on a view of obs), and the caller may have stored obs.
+        obs = np.array(obs, dtype=np.float64)
         with warnings.catch_warnings():  # "Constant(s) may be too high": we clip below
             warnings.simplefilter("ignore", UserWarning)
             action = self._policy.get_action(obs)
