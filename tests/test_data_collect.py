@@ -8,10 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from clipmotion.agents import DDPGAgent, DDPGConfig
 from clipmotion.data import collect as collect_mod
 from clipmotion.data.collect import CollectConfig, collect, episode_seed, plan_shards
 from clipmotion.data.dataset import MANIFEST, PairDataset, read_manifest, read_shard, sha256, spec_text
-from clipmotion.data.policies import AgentPolicy, PolicyMix, make_policy
+from clipmotion.data.policies import PolicyMix, load_policy, make_policy
+from clipmotion.experiments.agent_policy import AgentPolicy
+from clipmotion.experiments.run_dir import RunDir
+from clipmotion.experiments.trainer import TrainConfig
 from clipmotion.rewards import LABELLER_VERSION, MotionLabeller
 from clipmotion.tasks import load_task
 
@@ -185,13 +189,10 @@ def test_agent_policy_needs_a_training_run(tmp_path: Path) -> None:
 
 def test_agent_policy_loads_a_run_checkpoint_and_acts_like_the_agent(tmp_path: Path) -> None:
     """Uses the experiments package's run folder and checkpoint format as they are."""
-    agents = pytest.importorskip("clipmotion.agents")
-    run_dir = pytest.importorskip("clipmotion.experiments.run_dir")
-    trainer = pytest.importorskip("clipmotion.experiments.trainer")
     task = load_task("pick-place-v3")
-    cfg = trainer.TrainConfig(task="pick-place-v3", agent=agents.DDPGConfig(hidden_dim=32, feature_dim=16))
-    run = run_dir.RunDir.create(tmp_path / "run", cfg.to_dict())
-    agent = agents.DDPGAgent(task.obs_dim, 4, cfg.agent, seed=1)
+    cfg = TrainConfig(task="pick-place-v3", agent=DDPGConfig(hidden_dim=32, feature_dim=16))
+    run = RunDir.create(tmp_path / "run", cfg.to_dict())
+    agent = DDPGAgent(task.obs_dim, 4, cfg.agent, seed=1)
     run.save_checkpoint(1000, agent.state_dict(), {"samples": 1000}, lambda p: p.write_bytes(b""))
     policy = make_policy(f"agent:{tmp_path / 'run'}", task, np.random.default_rng(0))
     obs = np.random.default_rng(2).normal(size=(5, 39))
@@ -204,6 +205,16 @@ def test_agent_policy_loads_a_run_checkpoint_and_acts_like_the_agent(tmp_path: P
         make_policy(f"agent:{tmp_path / 'run'}@5", task, np.random.default_rng(0))
     with pytest.raises(ValueError, match="trained on pick-place-v3, not on drawer-open-v3"):
         make_policy(f"agent:{tmp_path / 'run'}", load_task("drawer-open-v3"), np.random.default_rng(0))
+
+
+def test_agent_policies_come_from_the_registered_loader(tmp_path: Path) -> None:
+    """data/ builds agent:RUN_DIR through the loader experiments/ registered, or says none is."""
+    task = load_task("pick-place-v3")
+    with pytest.raises(ValueError, match="no loader for agent:RUN_DIR policies is registered"):
+        load_policy(f"agent:{tmp_path}", task, loaders={})
+    seen = []
+    policy = load_policy(f"agent:{tmp_path}@7", task, {"agent:": lambda spec, t: seen.append((spec, t)) or "built"})
+    assert policy == "built" and seen == [(f"{tmp_path}@7", task)]
 
 
 def test_cli_collect_and_dataset_info(small: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

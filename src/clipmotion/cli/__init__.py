@@ -36,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="CLIP-Motion: reward robot actions by the abstract motion they follow.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    import clipmotion.experiments.agent_policy  # noqa: F401  (agent:RUN_DIR policies for collect, label, ...)
+
     for name in COMMANDS:
         importlib.import_module(name).register(sub)
     return parser

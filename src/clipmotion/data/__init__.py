@@ -6,7 +6,6 @@ torch) and collection in :mod:`clipmotion.data.collect`; they are not imported h
 
 from clipmotion.data.policies import (
     POLICIES,
-    AgentPolicy,
     ExpertPolicy,
     NoiseConfig,
     NoisyExpertPolicy,
@@ -19,7 +18,6 @@ from clipmotion.data.rollout import Episode, rollout
 
 __all__ = [
     "POLICIES",
-    "AgentPolicy",
     "Episode",
     "ExpertPolicy",
     "NoiseConfig",

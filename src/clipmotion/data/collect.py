@@ -46,7 +46,16 @@ from clipmotion.data.dataset import (
     write_json_atomic,
     write_shard,
 )
-from clipmotion.data.policies import AGENT_PREFIX, AgentPolicy, NoiseConfig, Policy, PolicyMix, make_policy
+from clipmotion.data.policies import (
+    AGENT_PREFIX,
+    NoiseConfig,
+    Policy,
+    PolicyLoader,
+    PolicyMix,
+    load_policy,
+    make_policy,
+    policy_loaders,
+)
 from clipmotion.data.rollout import rollout
 from clipmotion.envs import CAMERAS, RenderConfig, make_env
 from clipmotion.rewards import LABELLER_VERSION, MotionLabeller
@@ -141,22 +150,27 @@ def plan_shards(config: CollectConfig) -> list[ShardPlan]:
 
 
 class ShardCollector:
-    """One env (with its renderer) collecting shards; in-process or as a Ray actor."""
+    """One env (with its renderer) collecting shards; in-process or as a Ray actor.
 
-    def __init__(self, config: CollectConfig) -> None:
+    ``loaders`` build the ``agent:RUN_DIR`` policies of the mix (default: the ones registered
+    in this process); a Ray actor is handed the driver's, since its process starts empty.
+    """
+
+    def __init__(self, config: CollectConfig, loaders: dict[str, PolicyLoader] | None = None) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
         self.config = config
         self.task: TaskSpec = load_task(config.task)
         self.labeller = MotionLabeller(self.task)
         self.mix = config.mix
         self.env = make_env(self.task, episode_steps=config.episode_steps, render=config.render, seed=config.seed)
-        self._agents: dict[str, AgentPolicy] = {}
+        self._loaders = policy_loaders() if loaders is None else loaders
+        self._agents: dict[str, Policy] = {}
         self.meta = dataset_meta(config, self.task)
 
     def _policy(self, name: str, rng: np.random.Generator) -> Policy:
         if name.startswith(AGENT_PREFIX):
             if name not in self._agents:
-                self._agents[name] = AgentPolicy(name[len(AGENT_PREFIX) :], self.task)
+                self._agents[name] = load_policy(name, self.task, self._loaders)
             return self._agents[name]
         return make_policy(name, self.task, rng, self.config.noise)
 
@@ -382,10 +396,11 @@ def _collect_ray(
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
                  runtime_env={"env_vars": {"MUJOCO_GL": gl}})
     remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"MUJOCO_GL": gl}})(collector_cls)
+    loaders = policy_loaders()  # pickled by reference: the actor imports the modules that define them
     queue = list(todo)
     tries: dict[str, int] = {}
     failed: list[str] = []
-    actors = [remote.remote(config) for _ in range(min(workers, len(queue)))]
+    actors = [remote.remote(config, loaders) for _ in range(min(workers, len(queue)))]
     running: dict[Any, tuple[Any, ShardPlan]] = {}
 
     def submit(actor: Any) -> None:
@@ -410,7 +425,7 @@ def _collect_ray(
             else:
                 failed.append(p.name)
             if isinstance(e, RayActorError):  # the actor is gone: start a fresh one
-                actor = remote.remote(config)
+                actor = remote.remote(config, loaders)
                 actors.append(actor)
             submit(actor)
             continue

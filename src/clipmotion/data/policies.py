@@ -5,22 +5,22 @@ same seed gives the same actions.
 
 Data collection mixes them (:class:`PolicyMix`, ``expert=0.4,noisy=0.4,random=0.2``): the
 paper's fine-tuning data comes from good, half-trained and uniformly random behaviour.
-``agent:RUN_DIR`` names a trained agent by its training run folder; it is loaded lazily
-through the agents package (:class:`AgentPolicy`).
+``agent:RUN_DIR`` names a trained agent by its training run folder; the agent and its run
+folders live in higher layers, which register the loader
+(:func:`register_policy_loader`; :mod:`clipmotion.experiments.agent_policy`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
-from clipmotion.tasks import TaskSpec, load_task
-
-ACTION_DIM = 4
-"""Metaworld actions: xyz displacement of the hand and grip effort, each in [-1, 1]."""
+from clipmotion.envs import ACTION_DIM
+from clipmotion.tasks import TaskSpec
 
 
 class Policy(Protocol):
@@ -105,54 +105,41 @@ POLICIES = ("expert", "noisy", "random")
 AGENT_PREFIX = "agent:"
 
 
-class AgentPolicy:
-    """A trained DDPG agent, loaded from its training run folder: ``agent:RUN_DIR[@CHECKPOINT]``.
+PolicyLoader = Callable[[str, TaskSpec], Policy]
+"""Builds a policy from its name's text after the prefix (``RUN_DIR[@CKPT]`` for ``agent:``)."""
 
-    The agent and its run folders belong to :mod:`clipmotion.agents` and
-    :mod:`clipmotion.experiments`; this adapter only loads a checkpoint the way
-    ``experiments.trainer.evaluate_checkpoint`` does (the run's ``config.json`` and
-    ``checkpoints/``, imported lazily) and acts deterministically (``eval_mode``).
-    ``CHECKPOINT`` is a sample count or a checkpoint folder name (default: the latest), so
-    an early checkpoint of a run gives a *half-trained* policy.
+_LOADERS: dict[str, PolicyLoader] = {}
+
+
+def register_policy_loader(prefix: str, loader: PolicyLoader) -> None:
+    """Let ``make_policy`` build policies named ``PREFIX...`` with ``loader``.
+
+    This is how a higher layer adds policies that ``data/`` cannot build itself: trained
+    agents (``agent:RUN_DIR``) are registered by :mod:`clipmotion.experiments.agent_policy`,
+    which every entry point (the CLI, the experiments package) imports.
     """
+    _LOADERS[prefix] = loader
 
-    def __init__(self, spec: str | Path, task: TaskSpec) -> None:
-        text = str(spec)
-        run_dir, _, which = text.partition("@")
-        self.name = f"{AGENT_PREFIX}{text}"
-        self.run_dir = Path(run_dir)
-        if not self.run_dir.is_dir():
-            raise ValueError(f"agent policies need a training run; no run folder at {self.run_dir}")
-        try:
-            from clipmotion.agents import DDPGAgent
-            from clipmotion.experiments.run_dir import RunDir, load_checkpoint
-            from clipmotion.experiments.trainer import TrainConfig
-        except ImportError as e:
-            raise ValueError(f"agent policies need a training run and the agents/experiments packages: {e}") from e
-        try:
-            run = RunDir.open(self.run_dir)
-            config = TrainConfig.from_dict(run.read_config())
-            self.checkpoint = run.resolve_checkpoint(which or None)
-        except ValueError as e:  # NotARunError is a ValueError
-            raise ValueError(f"agent policies need a training run; {e}") from e
-        if load_task(config.task).name != task.name:
-            raise ValueError(f"agent run {self.run_dir} was trained on {config.task}, not on {task.name}")
-        agent_state, _ = load_checkpoint(self.checkpoint)
-        self._agent = DDPGAgent(task.obs_dim, ACTION_DIM, config.agent, seed=config.seed, actor_only=True)
-        self._agent.load_actor_state(
-            {
-                **{f"encoder.{k}": v for k, v in agent_state["encoder"].items()},
-                **{f"actor.{k}": v for k, v in agent_state["actor"].items()},
-            }
+
+def policy_loaders() -> dict[str, PolicyLoader]:
+    """The registered loaders by prefix (a copy: hand it to a worker process)."""
+    return dict(_LOADERS)
+
+
+def load_policy(name: str, task: TaskSpec, loaders: Mapping[str, PolicyLoader] | None = None) -> Policy:
+    """The policy of a prefixed name (``agent:RUN_DIR``) from ``loaders`` (default: the registered ones)."""
+    check_policy_name(name)
+    prefix = AGENT_PREFIX
+    loader = (_LOADERS if loaders is None else loaders).get(prefix)
+    if loader is None:
+        raise ValueError(
+            f"no loader for {prefix}RUN_DIR policies is registered; import clipmotion.experiments.agent_policy"
         )
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        action = self._agent.act(obs, 0, True)
-        return np.clip(np.asarray(action, dtype=np.float32).reshape(ACTION_DIM), -1.0, 1.0)
+    return loader(name[len(prefix) :], task)
 
 
 def make_policy(name: str, task: TaskSpec, rng: np.random.Generator, noise: NoiseConfig | None = None) -> Policy:
-    """One of :data:`POLICIES` by name, or ``agent:RUN_DIR``."""
+    """One of :data:`POLICIES` by name, or ``agent:RUN_DIR`` (through the registered loader)."""
     check_policy_name(name)
     if name == "expert":
         return ExpertPolicy(task)
@@ -160,7 +147,7 @@ def make_policy(name: str, task: TaskSpec, rng: np.random.Generator, noise: Nois
         return NoisyExpertPolicy(task, rng, noise)
     if name == "random":
         return RandomPolicy(rng)
-    return AgentPolicy(name[len(AGENT_PREFIX) :], task)
+    return load_policy(name, task)
 
 
 def check_policy_name(name: str) -> str:

@@ -1,7 +1,17 @@
 """Metaworld env factory, fast rendering and the motion-reward wrapper."""
 
-from clipmotion.envs.factory import METAWORLD_HORIZON, MetaworldEnv, make_env
+from clipmotion.envs.factory import ACTION_DIM, METAWORLD_HORIZON, PAPER_EPISODE_STEPS, MetaworldEnv, make_env
 from clipmotion.envs.rendering import CAMERAS, FastRenderer, RenderConfig
 from clipmotion.envs.wrappers import MotionReward
 
-__all__ = ["CAMERAS", "METAWORLD_HORIZON", "FastRenderer", "MetaworldEnv", "MotionReward", "RenderConfig", "make_env"]
+__all__ = [
+    "ACTION_DIM",
+    "CAMERAS",
+    "METAWORLD_HORIZON",
+    "PAPER_EPISODE_STEPS",
+    "FastRenderer",
+    "MetaworldEnv",
+    "MotionReward",
+    "RenderConfig",
+    "make_env",
+]

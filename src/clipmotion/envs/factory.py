@@ -25,6 +25,10 @@ from clipmotion.tasks import TaskSpec, load_task
 
 METAWORLD_HORIZON = 500
 """Metaworld raises ValueError when an episode is stepped past this many steps."""
+PAPER_EPISODE_STEPS = 100
+"""The paper's episode length: every episode is truncated after this many steps."""
+ACTION_DIM = 4
+"""Metaworld actions: xyz displacement of the hand and grip effort, each in [-1, 1]."""
 
 
 class MetaworldEnv(gym.Wrapper):
@@ -91,7 +95,7 @@ class MetaworldEnv(gym.Wrapper):
 
 def make_env(
     task: str | TaskSpec,
-    episode_steps: int = 100,
+    episode_steps: int = PAPER_EPISODE_STEPS,
     render: RenderConfig | dict | None = None,
     seed: int | None = None,
 ) -> MetaworldEnv:
