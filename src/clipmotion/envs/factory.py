@@ -14,6 +14,7 @@ samples one of its 50 goal/object variations) that
 
 from __future__ import annotations
 
+import difflib
 from typing import Any
 
 import gymnasium as gym
@@ -108,9 +109,12 @@ def make_env(
     import metaworld  # noqa: F401  (registers the Meta-World/* envs)
 
     if spec.env_name not in metaworld.ALL_V3_ENVIRONMENTS:
+        known = sorted(metaworld.ALL_V3_ENVIRONMENTS)
+        close = difflib.get_close_matches(spec.env_name, known, n=1)
+        hint = f" (did you mean env = \"{close[0]}\"?)" if close else ""
         raise ValueError(
-            f"task {spec.name} ({spec.source}): env {spec.env_name!r} is not a Metaworld v3 environment; "
-            f"known: {', '.join(sorted(metaworld.ALL_V3_ENVIRONMENTS))}"
+            f"task {spec.name} ({spec.source}): env {spec.env_name!r} is not a Metaworld v3 environment{hint}; "
+            f"known: {', '.join(known)}"
         )
     env = gym.make(
         "Meta-World/MT1",

@@ -64,8 +64,11 @@ class Thresholds:
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value):
                 raise ValueError(f"threshold {f.name!r} must be a finite number, got {value!r}")
-        if self.near <= 0 or self.min_disp < 0 or self.close_delta < 0:
-            raise ValueError("thresholds near must be > 0, min_disp and close_delta >= 0")
+        if not self.near > 0:
+            raise ValueError(f"threshold 'near' must be > 0, got {self.near!r}")
+        for name in ("min_disp", "close_delta"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"threshold {name!r} must be >= 0, got {getattr(self, name)!r}")
         if not -1.0 <= self.cos_min < 1.0:
             raise ValueError(f"threshold cos_min must be in [-1, 1), got {self.cos_min}")
 
@@ -230,15 +233,23 @@ AXES = {"x": 0, "y": 1, "z": 2}
 
 @dataclass(frozen=True)
 class GoalState:
-    """The goal-state predicate: ``|(object - target)[axes]| <= within`` on ``s'``."""
+    """The goal-state predicate: ``|(object + offset - target)[axes]| <= within`` on ``s'``.
+
+    ``offset`` moves the object's observed position to the point whose distance the
+    environment's success test measures (faucet-open-v3: the handle plus
+    ``[-0.04, 0, 0.03]``).
+    """
 
     object: str
     target: str
     within: float
     axes: str = "xyz"
     text: str = ""
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
+        if self.object == self.target:
+            raise ValueError(f"goal target must be an entity other than the object, both are {self.object!r}")
         if not self.axes or any(a not in AXES for a in self.axes) or len(set(self.axes)) != len(self.axes):
             raise ValueError(f"goal axes must be distinct letters of 'xyz', got {self.axes!r}")
         if not self.within > 0:
@@ -246,11 +257,13 @@ class GoalState:
 
     def holds(self, s_next: Scene) -> Array:
         diff = s_next.positions[self.object] - s_next.positions[self.target]
+        if any(self.offset):
+            diff = diff + np.asarray(self.offset)
         if self.axes != "xyz":
             diff = diff[..., [AXES[a] for a in self.axes]]
         return P.norm(diff) <= self.within
 
     def holds_one(self, s_next: Scene) -> bool:
         """The same test for one state, on a scene of floats and 3-tuples."""
-        x, y = s_next.positions[self.object], s_next.positions[self.target]
-        return math.sqrt(sum((x[AXES[a]] - y[AXES[a]]) ** 2 for a in self.axes)) <= self.within
+        x, y, d = s_next.positions[self.object], s_next.positions[self.target], self.offset
+        return math.sqrt(sum((x[AXES[a]] - y[AXES[a]] + d[AXES[a]]) ** 2 for a in self.axes)) <= self.within

@@ -285,11 +285,15 @@ def parse_spec(data: Mapping[str, Any], source: str) -> TaskSpec:
         )
 
     gt = _Fields(top.get("goal", dict, "a table [goal]"), "goal", source)
-    gt.only({"object", "target", "within", "axes", "text"})
+    gt.only({"object", "target", "within", "axes", "text", "offset"})
     axes = gt.string("axes", "xyz")
     within = gt.number("within")
+    goal_object, goal_target = entity(gt, "object"), entity(gt, "target")
+    if goal_target == goal_object:
+        raise gt.fail("target", "an entity other than the object", goal_target)
+    offset = gt.vector3("offset", [0.0, 0.0, 0.0])
     try:
-        goal = GoalState(entity(gt, "object"), entity(gt, "target"), within, axes, gt.string("text"))
+        goal = GoalState(goal_object, goal_target, within, axes, gt.string("text"), offset)
     except ValueError as e:
         if isinstance(e, SpecError):
             raise
