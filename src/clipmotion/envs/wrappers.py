@@ -1,4 +1,4 @@
-"""Gymnasium wrapper that rewards each step by the motion it follows.
+"""Gymnasium wrappers: reward each step by the motion it follows; observe the task's stage.
 
 >>> env = MotionReward(make_env("pick-place-v3", seed=0))             # doctest: +SKIP
 >>> obs, info = env.reset(seed=0)                                      # doctest: +SKIP
@@ -19,8 +19,57 @@ import gymnasium as gym
 import numpy as np
 
 from clipmotion.motions import Scene
-from clipmotion.rewards import MotionLabeller, RewardModel, StateMotionReward, Transitions
+from clipmotion.rewards import MotionLabeller, RewardModel, StageTracker, StateMotionReward, Transitions, stage_dim
 from clipmotion.tasks import TaskSpec
+
+
+class StageObservation(gym.Wrapper):
+    """Append the one-hot of the task's stage (:class:`~clipmotion.rewards.StageTracker`).
+
+    The stage is the highest motion label reached so far in the episode (0 after a reset),
+    which makes a progress reward such as ``motion-progress`` Markov for the agent.
+    ``info["stage"]`` holds it as an int.
+
+    >>> env = StageObservation(make_env("drawer-open-v3", seed=0))     # doctest: +SKIP
+    >>> obs, info = env.reset(seed=0)          # (39 + n + 1,), stage 0   # doctest: +SKIP
+    """
+
+    def __init__(self, env: gym.Env, task: TaskSpec | None = None) -> None:
+        super().__init__(env)
+        task = task or getattr(env, "task", None)
+        if task is None:
+            raise ValueError("StageObservation needs a task: wrap an env from make_env or pass task=")
+        self.task: TaskSpec = task
+        self.tracker = StageTracker(task)
+        raw = env.observation_space
+        k = self.tracker.dim
+        self.observation_space = gym.spaces.Box(
+            np.concatenate([raw.low, np.zeros(k)]), np.concatenate([raw.high, np.ones(k)]), dtype=raw.dtype
+        )
+        self._obs: np.ndarray | None = None
+
+    @property
+    def stage(self) -> int:
+        if self._obs is None:
+            raise RuntimeError("call reset() before reading the stage")
+        return int(self.tracker.split(self._obs)[1])
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._obs = self.tracker.reset(obs).astype(self.observation_space.dtype)
+        return self._obs.copy(), {**info, "stage": 0}
+
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._obs = self.tracker.step(self._obs, obs).astype(self.observation_space.dtype)
+        return self._obs.copy(), reward, terminated, truncated, {**info, "stage": self.stage}
+
+
+def observe_stage(env: gym.Env, track: bool) -> gym.Env:
+    """``env`` with :class:`StageObservation` when ``track`` (the reward model tracks a stage)."""
+    return StageObservation(env) if track else env
 
 
 class MotionReward(gym.Wrapper):
@@ -28,6 +77,10 @@ class MotionReward(gym.Wrapper):
 
     ``info`` gains ``env_reward`` (Metaworld's reward), ``motion`` (the state labeller's
     index, 0 = unwanted), ``motion_name`` and ``success`` (Metaworld's, as a bool).
+
+    A reward model that tracks the task's stage (``motion-progress``: ``stage_dim > 0``)
+    gets, and the agent sees, observations with the stage's one-hot appended, exactly as
+    :class:`StageObservation` makes them; ``info["stage"]`` holds the stage.
     """
 
     def __init__(self, env: gym.Env, reward: RewardModel | None = None, task: TaskSpec | None = None) -> None:
@@ -40,6 +93,14 @@ class MotionReward(gym.Wrapper):
         self.reward_model: RewardModel = reward or StateMotionReward(task)
         self._state_reward = isinstance(self.reward_model, StateMotionReward)
         self._needs_frames = bool(self.reward_model.needs_frames)
+        self._tracker: StageTracker | None = None
+        if stage_dim(self.reward_model):
+            self._tracker = StageTracker(task)
+            raw, k = env.observation_space, self._tracker.dim
+            self.observation_space = gym.spaces.Box(
+                np.concatenate([raw.low, np.zeros(k)]), np.concatenate([raw.high, np.ones(k)]), dtype=raw.dtype
+            )
+        self._stage = 0
         self._last_obs: np.ndarray | None = None
         self._last_scene: Scene | None = None
         self._last_frame: np.ndarray | None = None
@@ -49,6 +110,10 @@ class MotionReward(gym.Wrapper):
         self._last_obs = np.array(obs, dtype=np.float64)
         self._last_scene = self.labeller.step_scene(self._last_obs)
         self._last_frame = self.env.render() if self._needs_frames else None
+        if self._tracker is not None:
+            self._stage = 0
+            self._last_obs = self._tracker.augment(self._last_obs, 0)
+            return self._last_obs.astype(self.observation_space.dtype), {**info, "stage": 0}
         return obs, info
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -59,6 +124,9 @@ class MotionReward(gym.Wrapper):
         scene = self.labeller.step_scene(obs)  # kept: it is the next step's s
         label = self.labeller.label_scenes(self._last_scene, scene)
         self._last_scene = scene
+        if self._tracker is not None:
+            self._stage = max(self._stage, label)
+            obs = self._tracker.augment(obs, self._stage)
         if self._state_reward:
             reward = label / self.task.n
         else:
@@ -78,4 +146,7 @@ class MotionReward(gym.Wrapper):
         info["motion"] = label
         info["motion_name"] = self.task.label_name(label)
         info["success"] = bool(info.get("success", False))
+        if self._tracker is not None:
+            info["stage"] = self._stage
+            obs = obs.astype(self.observation_space.dtype)
         return obs, float(reward), terminated, truncated, info

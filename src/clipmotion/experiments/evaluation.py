@@ -12,6 +12,7 @@ import numpy as np
 
 from clipmotion.agents import DDPGAgent
 from clipmotion.envs import METAWORLD_HORIZON, make_env
+from clipmotion.envs.wrappers import observe_stage
 from clipmotion.rewards import Transitions, make_reward
 from clipmotion.tasks import TaskSpec
 
@@ -44,11 +45,13 @@ class Evaluator:
         horizon: int = METAWORLD_HORIZON,
         early_steps: int = 100,
         seed: int = 0,
+        track_stage: bool = False,
     ) -> None:
+        """``track_stage``: the agent observes the task's stage (a ``motion-progress`` agent)."""
         if episodes < 1:
             raise ValueError(f"evaluation needs at least 1 episode, got {episodes}")
         self.task, self.episodes, self.horizon, self.early_steps, self.seed = task, episodes, horizon, early_steps, seed
-        self.env = make_env(task, episode_steps=horizon, seed=seed)
+        self.env = observe_stage(make_env(task, episode_steps=horizon, seed=seed), track_stage)
         self.motion_reward = make_reward("motion-state", task)
 
     def run(self, agent: DDPGAgent, step: int) -> EvalResult:
@@ -63,7 +66,7 @@ class Evaluator:
                 rewards.append(r)
                 success.append(bool(info.get("success", 0)))
                 done = terminated or truncated
-            s = np.asarray(states, np.float32)
+            s = np.asarray(states, np.float32)[:, : self.task.obs_dim]  # without a stage one-hot
             success_arr = np.asarray(success)
             succ.append(success_arr.any())
             early.append(success_arr[: self.early_steps].any())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from clipmotion.rewards import RewardModel, known_rewards, make_reward
+from clipmotion.rewards import RewardModel, known_rewards, make_reward, stage_dim
 from clipmotion.tasks import TaskSpec
 
 VISION_REWARDS = ("motion-image", "zsrm")
@@ -40,3 +40,10 @@ def build_reward(name: str, task: TaskSpec, options: dict[str, Any] | None = Non
         return make_reward(name, task, **(options or {}))
     except TypeError as e:  # a factory that does not take one of the options
         raise ValueError(f"reward {name!r} does not accept options {sorted(options or {})}: {e}") from e
+
+
+def observes_stage(name: str, task: TaskSpec, options: dict[str, Any] | None = None) -> int:
+    """Values the reward ``name`` appends to the agent's observation (its stage one-hot; 0 for most)."""
+    if name in VISION_REWARDS:  # image rewards track no stage; building one would load its checkpoint
+        return 0
+    return stage_dim(build_reward(name, task, options))

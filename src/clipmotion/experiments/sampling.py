@@ -18,6 +18,7 @@ import torch
 
 from clipmotion.agents import DDPGAgent, DDPGConfig
 from clipmotion.envs import make_env
+from clipmotion.envs.wrappers import observe_stage
 from clipmotion.experiments.rewards import build_reward
 from clipmotion.rewards import Transitions
 
@@ -37,6 +38,8 @@ class WorkerSpec:
     render: dict[str, Any] | None = None
     """Render settings for image reward models; ``None`` for state rewards."""
     torch_threads: int = 1
+    track_stage: bool = False
+    """Append the task's stage to the observations (rewards with ``stage_dim > 0``)."""
 
 
 @dataclass(frozen=True)
@@ -75,9 +78,10 @@ class Worker:
     def __init__(self, spec: WorkerSpec, worker_id: int) -> None:
         torch.set_num_threads(spec.torch_threads)
         self.spec, self.worker_id = spec, worker_id
-        self.env = make_env(
+        env = make_env(
             spec.task, episode_steps=spec.episode_steps, render=spec.render, seed=_derived_seed(spec.seed, worker_id, 1)
         )
+        self.env = observe_stage(env, spec.track_stage)
         obs_dim = self.env.observation_space.shape[0]
         action_dim = self.env.action_space.shape[0]
         self.policy = DDPGAgent(

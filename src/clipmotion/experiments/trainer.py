@@ -30,10 +30,10 @@ from clipmotion.agents import DDPGAgent, DDPGConfig
 from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, RenderConfig
 from clipmotion.experiments.evaluation import Evaluator
 from clipmotion.experiments.replay import ReplayBuffer
-from clipmotion.experiments.rewards import build_reward
+from clipmotion.experiments.rewards import build_reward, observes_stage
 from clipmotion.experiments.run_dir import RunDir, load_checkpoint
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
-from clipmotion.rewards import RewardModel
+from clipmotion.rewards import RewardModel, stage_dim
 from clipmotion.tasks import load_task
 
 
@@ -188,8 +188,9 @@ class Trainer:
             reward_options=dict(cfg.reward_options),
             render=_render_for(self.reward_model, cfg) if needs_frames else None,
             torch_threads=cfg.torch_threads,
+            track_stage=stage_dim(self.reward_model) > 0,
         )
-        obs_dim, action_dim = self.task.obs_dim, ACTION_DIM
+        obs_dim, action_dim = self.task.obs_dim + stage_dim(self.reward_model), ACTION_DIM
         self.agent = DDPGAgent(obs_dim, action_dim, cfg.agent, seed=cfg.seed)
         self.buffer = ReplayBuffer(cfg.capacity, obs_dim, action_dim, reward_name=cfg.reward)
         self.rng = np.random.default_rng([cfg.seed, 4])
@@ -198,8 +199,9 @@ class Trainer:
         self.rows: list[dict[str, Any]] = []
         self.last_train_return: float | None = None  # no training episode yet
         self.evaluator = Evaluator(
-            self.task, cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=1_000_000 + cfg.seed
-        )
+            self.task, cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=1_000_000 + cfg.seed,
+            track_stage=spec.track_stage,
+        )  # fmt: skip
         self.sampler = make_sampler(cfg.backend, spec, cfg.workers, cfg.ray_num_cpus or cfg.workers)
         if checkpoint is not None:
             self._restore(checkpoint)
@@ -370,11 +372,13 @@ def evaluate_checkpoint(
     agent_state, state = load_checkpoint(path)
     task = load_task(cfg.task)
     torch.set_num_threads(cfg.torch_threads)
-    agent = DDPGAgent(task.obs_dim, ACTION_DIM, cfg.agent, seed=cfg.seed)
+    extra = observes_stage(cfg.reward, task, cfg.reward_options)
+    agent = DDPGAgent(task.obs_dim + extra, ACTION_DIM, cfg.agent, seed=cfg.seed)
     agent.load_state_dict(agent_state)
     evaluator = Evaluator(
-        task, episodes or cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=1_000_000 + cfg.seed
-    )
+        task, episodes or cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=1_000_000 + cfg.seed,
+        track_stage=extra > 0,
+    )  # fmt: skip
     try:
         result = evaluator.run(agent, state["samples"])
     finally:

@@ -10,16 +10,20 @@ from clipmotion.rewards.base import (
 )
 from clipmotion.rewards.env_reward import EnvReward
 from clipmotion.rewards.labeller import LABELLER_VERSION, MotionLabeller, StateMotionReward
+from clipmotion.rewards.progress import ProgressReward, StageTracker, stage_dim
 
 __all__ = [
     "LABELLER_VERSION",
     "NO_LABEL",
     "EnvReward",
     "MotionLabeller",
+    "ProgressReward",
     "RewardModel",
+    "StageTracker",
     "StateMotionReward",
     "Transitions",
     "known_rewards",
     "make_reward",
     "register_reward",
+    "stage_dim",
 ]

@@ -1,0 +1,219 @@
+"""``motion-progress``: the motion reward as a reward machine, paid for progress only.
+
+Why a variant. The paper's ``motion-state`` reward pays ``I / n`` for every step that
+follows motion ``I``. Each motion's effect is a *change* (the gripper approaches the
+handle), so an agent can earn it again and again by undoing and redoing it: the reward
+has positive-reward cycles, and agents that have not found the next motion farm them
+(drawer-open: hook, back off, hook … for 500 steps). Potential-based shaping
+(Ng, Harada & Russell 1999: ``F = γ·Φ(s') − Φ(s)``) has no such cycles by construction,
+and the reward-machine view (Icarte et al. 2018/2022) makes the task's stage part of the
+state so that a reward for *progress through the sequence* is Markov.
+
+The reward, for a task with motions ``1..n-1`` and the goal state ``n``:
+
+* **stage** ``k`` = the highest label reached so far in the episode (0 at reset),
+  ``k' = max(k, label(s, s'))``; the agent observes it as a one-hot of ``n + 1`` values
+  appended to the state (:class:`StageTracker`), so it is saved in the replay buffer and
+  the reward below is a function of the (augmented) transition alone;
+* **potential** ``Φ(s, k) = w · (k + ψ_k(s))``, where ``ψ_k ∈ [0, 1]`` measures how far
+  the *next* label ``k + 1`` has got: ``c(d) = exp(−d / σ)`` of the distance that motion
+  closes (gripper → grip point for reach and hook; half that, half the closing of the
+  gripper for grasp; half gripper → grip point, half object → target for move, push,
+  pull and slide; object → target for the goal). At the goal stage ``ψ = 0``;
+* **reward** ``r = g · [label = n] + γ · Φ(s', k') − Φ(s, k)``.
+
+What follows from it:
+
+* any sequence of transitions that returns to the state and stage it started from
+  earns its goal steps' ``g`` and nothing else: for ``γ = 1`` the shaping part sums to
+  exactly 0, for ``γ < 1`` to ``(γ − 1)·Σ Φ ≤ 0`` because ``Φ ≥ 0``; a loop that never
+  reaches the goal can never pay more than staying put (the property test in
+  ``tests/test_progress_reward.py``);
+* advancing one stage pays ``w · (1 + ψ' − ψ) ≥ 0`` (at ``γ = 1``), so every stage
+  reached is worth at least ``w`` more than the one before, however it was reached;
+* moving backwards within a stage (the drawer pushed back in) costs exactly what
+  moving forwards paid;
+* only the goal pays per step (``g`` = 1 by default), so lingering anywhere short of
+  it earns nothing, and with ``γ < 1`` costs ``(1 − γ)·Φ`` a step;
+* Ng et al.: with ``γ`` equal to the agent's discount, the optimal policy is that of the
+  sparse reward ``g · [goal]`` — the shaping only makes it easier to find.
+
+The labels are the state labeller's (:class:`~clipmotion.rewards.MotionLabeller`), so
+``labels`` of this model equal ``motion-state``'s on the same transitions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from clipmotion.motions import Scene
+from clipmotion.motions.predicates import distance, norm
+from clipmotion.motions.vocabulary import AXES
+from clipmotion.rewards.base import Transitions, register_reward
+from clipmotion.rewards.labeller import MotionLabeller
+from clipmotion.tasks import TaskSpec
+
+_GRIPPER_KINDS = frozenset({"reach", "hook"})
+"""Motions whose progress is the gripper closing in on the object's grip point."""
+_OBJECT_KINDS = frozenset({"move", "push", "pull", "slide"})
+"""Motions whose progress is the object closing in on the target (and the gripper on it)."""
+
+
+class StageTracker:
+    """The stage ``k`` of a task's reward machine, and its one-hot in the observation.
+
+    >>> tracker = StageTracker(task)                          # doctest: +SKIP
+    >>> aug = tracker.reset(obs)                              # stage 0, (D + n + 1,)
+    >>> aug = tracker.step(aug, next_obs)                     # k' = max(k, label(s, s'))
+    """
+
+    def __init__(self, task: TaskSpec) -> None:
+        self.task = task
+        self.labeller = MotionLabeller(task)
+        self.n = task.n
+        self.dim = task.n + 1
+        """Width of the one-hot: stages 0 (nothing reached) .. n (the goal)."""
+        self.obs_dim = task.obs_dim + self.dim
+        """Width of an augmented observation."""
+
+    def one_hot(self, stage: np.ndarray | int) -> np.ndarray:
+        """``(B,) or () int -> (B, n+1) or (n+1,)`` float."""
+        return np.eye(self.dim, dtype=np.float64)[stage]
+
+    def augment(self, obs: np.ndarray, stage: np.ndarray | int) -> np.ndarray:
+        """Append the stage's one-hot to the raw state(s)."""
+        obs = np.asarray(obs, dtype=np.float64)
+        return np.concatenate([obs, self.one_hot(stage)], axis=-1)
+
+    def split(self, aug: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(…, D + n + 1) -> (…, D)`` raw states and ``(…,)`` int stages."""
+        aug = np.asarray(aug)
+        if aug.shape[-1] != self.obs_dim:
+            raise ValueError(
+                f"task {self.task.name}: stage-augmented observations have {self.obs_dim} values "
+                f"({self.task.obs_dim} state + {self.dim} stage), got shape {aug.shape}"
+            )
+        return aug[..., : self.task.obs_dim], np.argmax(aug[..., self.task.obs_dim :], axis=-1)
+
+    def reset(self, obs: np.ndarray) -> np.ndarray:
+        """The augmented first observation of an episode (stage 0)."""
+        return self.augment(obs, 0)
+
+    def step(self, aug_obs: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """The augmented ``s'`` after the transition from augmented ``s`` to raw ``s'``."""
+        obs, stage = self.split(aug_obs)
+        label = self.labeller.label_step(obs, next_obs)
+        return self.augment(next_obs, max(int(stage), label))
+
+    def label_and_step(self, aug_obs: np.ndarray, next_obs: np.ndarray) -> tuple[int, np.ndarray]:
+        """The transition's label and the augmented ``s'``."""
+        obs, stage = self.split(aug_obs)
+        label = self.labeller.label_step(obs, next_obs)
+        return label, self.augment(next_obs, max(int(stage), label))
+
+    def stages(self, labels: np.ndarray) -> np.ndarray:
+        """``(T,)`` labels of one episode -> ``(T+1,)`` stages, 0 first (running maximum)."""
+        return np.concatenate([[0], np.maximum.accumulate(np.asarray(labels, dtype=np.int64))])
+
+
+def _closeness(d: np.ndarray, scale: float) -> np.ndarray:
+    return np.exp(-d / scale)
+
+
+class ProgressReward:
+    """Stage progress plus a potential-based within-stage term; the goal pays per step.
+
+    Options: ``discount`` γ of the shaping (1 by default, see below), ``goal_reward`` g
+    paid on every goal step, ``stage_value`` w of one stage, and ``scale`` σ (metres) of
+    the closeness ``exp(−d/σ)``.
+
+    Why ``γ = 1`` and not the agent's 0.99: with the agent's γ the shaping changes no
+    advantage at all (Ng et al.), so once the critic has converged it gives a policy that
+    has not yet found the goal no direction; its only help is transient. With ``γ = 1``,
+    ``Φ' − Φ = (γ_a·Φ' − Φ) + (1 − γ_a)·Φ'``: the exact shaping of a small *state*
+    reward ``(1 − γ_a)·Φ(s')``, which keeps paying the agent for standing further along
+    the sequence, and is largest at the goal stage — so the goal is still the optimum.
+    A loop of states still sums to exactly 0 (undiscounted), so it cannot be farmed.
+    """
+
+    name = "motion-progress"
+    needs_frames = False
+
+    def __init__(
+        self,
+        task: TaskSpec,
+        discount: float = 1.0,
+        goal_reward: float = 1.0,
+        stage_value: float = 1.0,
+        scale: float = 0.15,
+    ) -> None:
+        for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
+                                ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9)):  # fmt: skip
+            if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < low:
+                raise ValueError(f"motion-progress option {key!r} must be a finite number >= {low}, got {value!r}")
+        if discount > 1:
+            raise ValueError(f"motion-progress option 'discount' must be <= 1, got {discount!r}")
+        self.task = task
+        self.tracker = StageTracker(task)
+        self.labeller = self.tracker.labeller
+        self.discount, self.goal_reward = float(discount), float(goal_reward)
+        self.stage_value, self.scale = float(stage_value), float(scale)
+
+    @property
+    def stage_dim(self) -> int:
+        """Values appended to the observation (the stage's one-hot); 0 for other rewards."""
+        return self.tracker.dim
+
+    def labels(self, batch: Transitions) -> np.ndarray:
+        obs, _ = self.tracker.split(batch.obs)
+        next_obs, _ = self.tracker.split(batch.next_obs)
+        return self.labeller.labels(obs, next_obs)
+
+    def progress(self, scene: Scene, stage: np.ndarray) -> np.ndarray:
+        """``(B,)`` ψ: how far the label after each state's stage has got, in [0, 1]."""
+        psi = np.zeros(len(stage))
+        c = self.scale
+        for k, motion in enumerate(self.task.motions):  # motion k+1 is next at stage k
+            rows = stage == k
+            if not rows.any():
+                continue
+            grip = _closeness(distance(scene.gripper[rows], scene.grip_points[motion.object][rows]), c)
+            if motion.kind in _GRIPPER_KINDS:
+                psi[rows] = grip
+            elif motion.kind == "grasp":
+                psi[rows] = 0.5 * grip + 0.5 * (1.0 - np.clip(scene.openness[rows], 0.0, 1.0))
+            elif motion.kind in _OBJECT_KINDS:
+                x, y = scene.positions[motion.object][rows], scene.positions[motion.target][rows]
+                psi[rows] = 0.5 * grip + 0.5 * _closeness(distance(x, y), c)
+            else:  # a new motion kind: no within-stage term until one is written for it
+                psi[rows] = 0.0
+        rows = stage == self.task.n - 1  # all motions done: the goal is next
+        if rows.any():
+            goal = self.task.goal
+            diff = scene.positions[goal.object][rows] - scene.positions[goal.target][rows]
+            if goal.axes != "xyz":
+                diff = diff[:, [AXES[a] for a in goal.axes]]
+            psi[rows] = _closeness(norm(diff), c)
+        return psi
+
+    def potential(self, aug_obs: np.ndarray) -> np.ndarray:
+        """``(B,)`` Φ(s, k) = w · (k + ψ_k(s)) of augmented states."""
+        obs, stage = self.tracker.split(aug_obs)
+        obs = np.asarray(obs, dtype=np.float64).reshape(-1, self.task.obs_dim)
+        stage = np.asarray(stage).reshape(-1)
+        return self.stage_value * (stage + self.progress(self.task.scene(obs), stage))
+
+    def rewards(self, batch: Transitions) -> np.ndarray:
+        next_obs, _ = self.tracker.split(batch.next_obs)
+        next_obs = np.asarray(next_obs, dtype=np.float64).reshape(-1, self.task.obs_dim)
+        goal = self.task.goal.holds(self.task.scene(next_obs))  # label n: the goal holds on s'
+        shaping = self.discount * self.potential(batch.next_obs) - self.potential(batch.obs)
+        return (self.goal_reward * goal + shaping).astype(np.float32)
+
+
+def stage_dim(model: object) -> int:
+    """Values a reward model appends to the observation (0 unless it tracks a stage)."""
+    return int(getattr(model, "stage_dim", 0))
+
+
+register_reward(ProgressReward.name, ProgressReward)
