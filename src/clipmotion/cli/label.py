@@ -19,7 +19,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"{', '.join(POLICIES)}, or a training run folder RUN_DIR[@CHECKPOINT] (its trained agent)",
     )
     p.add_argument("--episodes", type=int, default=3)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="episode i has seed SEED+i, printed with it; --seed SEED+i --episodes 1 repeats that episode",
+    )
     p.add_argument("--episode-steps", type=int, default=100, help="steps per episode (Metaworld allows up to 500)")
     p.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     p.set_defaults(func=run)

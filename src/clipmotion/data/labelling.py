@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clipmotion.data.policies import make_policy
+from clipmotion.data.policies import POLICIES, make_policy
 from clipmotion.data.rollout import Episode, rollout
 from clipmotion.envs import make_env
 from clipmotion.rewards import MotionLabeller
@@ -33,19 +33,30 @@ def timeline(labels: np.ndarray, task: TaskSpec) -> str:
     return " → ".join(f"{task.label_name(k)}×{n}" for k, n in runs)
 
 
+VARIATIONS_SEED = 0
+"""Env seed of labelling runs: it fixes Metaworld's 50 goal/object variations of the task
+(its MT1 set for this seed). Each episode's own seed then picks one of them and seeds the
+policy, so episode ``i`` of a run from ``seed`` is the episode of a run from ``seed + i``."""
+
+
 def label_episodes(
     task: TaskSpec, policy: str, episodes: int, seed: int, episode_steps: int = 100
 ) -> list[LabelledEpisode]:
-    """Run ``episodes`` episodes of ``policy`` from seed ``seed`` and label them."""
+    """Run ``episodes`` episodes of ``policy`` with seeds ``seed, seed + 1, ...`` and label them.
+
+    An episode depends on its seed alone (see :data:`VARIATIONS_SEED`): the env's reset
+    and the policy's generator are both seeded with it.
+    """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    rng = np.random.default_rng(seed)
-    env = make_env(task, episode_steps=episode_steps, seed=seed)
-    actor = make_policy(policy, task, rng)
+    env = make_env(task, episode_steps=episode_steps, seed=VARIATIONS_SEED)
+    # a trained agent acts deterministically and is costly to load: built once
+    shared = None if policy in POLICIES else make_policy(policy, task, np.random.default_rng(seed))
     labeller = MotionLabeller(task)
     out = []
     try:
         for i in range(episodes):
+            actor = shared or make_policy(policy, task, np.random.default_rng(seed + i))
             ep = rollout(env, actor, seed=seed + i)
             labels = labeller.labels(ep.obs, ep.next_obs)
             out.append(LabelledEpisode(ep, labels, labeller.rewards_from_labels(labels)))
