@@ -1,21 +1,29 @@
-"""The report on a synthetic runs folder whose curves are known exactly."""
+"""The report on a synthetic runs folder whose curves are known exactly; its statistics
+against rliable's own functions and against the definitions."""
 
 import csv
 import json
 
 import numpy as np
 import pytest
+from rliable import library as rly
+from rliable import metrics
 
 from clipmotion.experiments.report import (
     ReportError,
+    aggregate,
     anchor_curve,
     bootstrap_mean_ci,
+    group_stats,
     iqm,
     load_groups,
+    probability_of_improvement,
     samples_to_reach,
+    score_matrix,
     stratified_iqm_ci,
     write_report,
 )
+from clipmotion.experiments.run_dir import MetricsError, read_metrics
 
 POINTS = [50_000, 100_000, 150_000]
 OFFSETS = [-0.1, -0.05, 0.0, 0.05, 0.1]  # symmetric: the seed-mean is the base curve
@@ -54,6 +62,10 @@ def test_iqm_matches_the_definition():
     assert iqm([1, 2, 3, 4, 5, 6, 7, 8]) == pytest.approx(4.5)  # middle four: 3..6
     assert iqm([0, 0, 0, 10]) == pytest.approx(0.0)  # one cut from each end: mean of 0, 0
     assert iqm([1, 2, 3]) == pytest.approx(2.0)  # fewer than 4: plain mean
+    rng = np.random.default_rng(3)
+    for n in (1, 3, 4, 7, 10, 31):
+        x = rng.random((n, 2))
+        assert iqm(x) == pytest.approx(metrics.aggregate_iqm(x))
 
 
 def test_groups_curves_and_samples_to_80(runs):
@@ -77,6 +89,59 @@ def test_known_aggregate_iqm(runs):
     point, lo, hi = stratified_iqm_ci(finals, np.random.default_rng(0), reps=500)
     assert point == pytest.approx(expected) == pytest.approx(0.85)
     assert lo <= point <= hi and hi - lo < 0.2
+    # the same as calling rliable directly with its global RNG seeded the same way
+    np.random.seed(int(np.random.default_rng(0).integers(2**32 - 1)))
+    ref_point, ref_ci = rly.get_interval_estimates(
+        {"x": np.stack(finals, axis=1)}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=500
+    )
+    assert point == pytest.approx(ref_point["x"][0])
+    assert (lo, hi) == pytest.approx(tuple(ref_ci["x"][:, 0]))
+    # and close to an independent stratified bootstrap written out here (seeds resampled per task)
+    rng, x = np.random.default_rng(5), np.stack(finals, axis=1)
+    reps = np.array([iqm(x[rng.integers(0, 5, (5, 2)), [0, 1]]) for _ in range(4000)])
+    assert lo == pytest.approx(np.quantile(reps, 0.025), abs=0.026)
+    assert hi == pytest.approx(np.quantile(reps, 0.975), abs=0.026)
+
+
+def test_stratified_bootstrap_needs_the_same_seeds_on_every_task():
+    with pytest.raises(ValueError, match="same number of runs on every task"):
+        stratified_iqm_ci([np.array([0.1, 0.2]), np.array([0.3])], np.random.default_rng(0), reps=10)
+
+
+def test_probability_of_improvement_against_the_definition():
+    rng = np.random.default_rng(0)
+    x = np.array([[0.9, 0.2], [1.0, 0.5], [0.8, 0.5]])  # (runs, tasks)
+    y = np.array([[0.5, 0.5], [0.7, 0.1]])
+    # task 0: X wins all 6 pairs; task 1: 0.2 vs (0.5, 0.1): 1 win; 0.5 vs (0.5, 0.1): tie + win, twice
+    expected = (6 / 6 + (1 + 2 * 1.5) / 6) / 2
+    p, lo, hi = probability_of_improvement(x, y, rng, reps=300)
+    assert p == pytest.approx(expected) == pytest.approx(metrics.probability_of_improvement(x, y))
+    assert lo <= p <= hi
+    same = probability_of_improvement(x, x, rng, reps=50)
+    assert same[0] == pytest.approx(0.5)
+
+
+def test_aggregate_uses_the_seeds_every_task_has(runs):
+    make_run(runs, "button-press-v3", "motion-state", 7, [0.0, 0.0, 0.0])  # seed 7 on one task only
+    groups = load_groups(runs)
+    m = score_matrix(groups, "motion-state")
+    assert m.seeds == [0, 1, 2, 3, 4] and m.left_out == 1 and m.scores.shape == (5, 2, 3)
+    (state, default) = aggregate(groups, np.random.default_rng(0), reps=100)
+    assert state.reward == "motion-state" and state.left_out == 1
+    assert state.iqm[-1] == pytest.approx(0.85)  # seed 7 is not in it
+
+
+def test_samples_to_80_count_the_seeds_that_never_get_there(tmp_path):
+    root = tmp_path / "runs"
+    make_run(root, "window-close-v3", "default", 0, [0.5, 0.8, 1.0])
+    make_run(root, "window-close-v3", "default", 1, [0.9, 0.9, 1.0])
+    make_run(root, "window-close-v3", "default", 2, [0.0, 0.1, 0.2])
+    s = group_stats(load_groups(root)[("window-close-v3", "default")], np.random.default_rng(0), reps=50)
+    assert s.reach == [100_000, 50_000, None]
+    assert s.reach_text() == "2/3 seeds; median 100K"
+    make_run(root, "window-close-v3", "default", 3, [0.0, 0.0, 0.0])
+    s = group_stats(load_groups(root)[("window-close-v3", "default")], np.random.default_rng(0), reps=50)
+    assert s.reach_text() == "2/4 seeds; median > 150K"  # the middle two: 100K and never
 
 
 def test_bootstrap_interval_covers_the_true_mean_about_95_percent():
@@ -106,17 +171,35 @@ def test_write_report(runs, tmp_path):
     text = path.read_text()
     assert (tmp_path / "out" / "success_curves.png").stat().st_size > 10_000
     assert (tmp_path / "out" / "aggregate_iqm.png").stat().st_size > 5_000
-    assert "| button-press-v3 | 100K | not reached |" in text  # samples to 80%: state vs default
-    assert "| window-close-v3 | 150K | not reached |" in text
-    assert "| CLIP-Motion (state) | 2 | 150K | 0.85 [" in text
+    assert (tmp_path / "out" / "performance_profiles.png").stat().st_size > 5_000
+    # motion-state beats default on every seed of both tasks
+    assert "| CLIP-Motion (state) | Metaworld default | 2 | 5 / 5 | 150K | **1.00** [1.00, 1.00] |" in text
+    # samples to 80%: state vs default (window-close state: seeds end at 0.7, 0.75, 0.8, 0.85, 0.9)
+    assert "| button-press-v3 | 5/5 seeds; median 100K | 0/5 seeds; median > 150K |" in text
+    assert "| window-close-v3 | 3/5 seeds; median 150K | 0/5 seeds; median > 150K |" in text
+    assert "| CLIP-Motion (state) | 2 | 0, 1, 2, 3, 4 | 0 | 150K | 0.85 [" in text
     assert "Metaworld v2" in text
+    assert "their first measured point after 0 is at 200K environment samples" in text
     assert "different task sets" not in text  # both rewards cover the same two tasks
+
+
+def test_report_against_the_anchors_at_matching_samples(tmp_path):
+    root = tmp_path / "runs"
+    for seed in (0, 1):
+        make_run(root, "window-close-v3", "default", seed, [0.0, 0.5, 0.7], samples=[0, 200_000, 400_000])
+    text = write_report(root, tmp_path / "out", reps=50).read_text()
+    tdmpc2 = anchor_curve("tdmpc2", "window-close-v3")
+    sac = anchor_curve("sac", "window-close-v3")
+    at = lambda c, x: c[1][list(c[0]).index(x)]  # noqa: E731
+    assert f"| window-close-v3 | 200K | 0.50 (n=2) | {at(tdmpc2, 200_000):.2f} | {at(sac, 200_000):.2f} |" in text
+    assert f"| window-close-v3 | 400K | 0.70 (n=2) | {at(tdmpc2, 400_000):.2f} | {at(sac, 400_000):.2f} |" in text
 
 
 def test_rewards_on_different_task_sets_are_flagged(runs, tmp_path):
     make_run(runs, "button-press-v3", "zsrm", 0, [0.1, 0.2, 0.3])
     text = write_report(runs, tmp_path / "out", reps=50).read_text()
-    assert "| ZSRM | 1 | 150K | 0.30 [" in text
+    assert "| ZSRM | 1 | 0 | 0 | 150K | 0.30 [" in text
+    assert "| ZSRM | Metaworld default | 1 | 1 / 5 | 150K | **0.00** [0.00, 0.00] |" in text
     assert "different task sets" in text
 
 
@@ -141,3 +224,18 @@ def test_wrong_columns_and_empty_folder(runs, tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ReportError, match="no run folders"):
         load_groups(tmp_path / "empty")
+
+
+def test_read_metrics_names_the_file_and_line(tmp_path):
+    p = tmp_path / "metrics.csv"
+    assert read_metrics(p) == []  # not written yet
+    p.write_text("samples,success_rate\n0,0.0\n100,0.5,7\n")
+    with pytest.raises(MetricsError, match=r"metrics.csv: line 3: 2 columns in the header"):
+        read_metrics(p)
+    p.write_text("samples,success_rate\n0,0.0\n100\n")
+    with pytest.raises(MetricsError, match=r"line 3"):
+        read_metrics(p)
+    p.write_text("samples,success_rate\n0,0.0\n")
+    assert read_metrics(p, require=("samples",)) == [{"samples": "0", "success_rate": "0.0"}]
+    with pytest.raises(MetricsError, match=r"needs columns 'samples' and 'episodes'"):
+        read_metrics(p, require=("samples", "episodes"))

@@ -43,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from clipmotion.experiments.episode_video import annotate, record, write_video
     from clipmotion.experiments.grid import GridConfig, run_folder, run_grid
     from clipmotion.experiments.report import write_report
+    from clipmotion.experiments.run_dir import RunDir
 
     start = time.perf_counter()
     task = load_task(args.task)
@@ -65,8 +66,7 @@ def run(args: argparse.Namespace) -> int:
     run_grid(grid, out / "grid")
     runs = out / "grid" / "runs"
     for trial in grid.trials:
-        rows = (run_folder(out / "grid", trial) / "metrics.csv").read_text().strip().splitlines()
-        last = dict(zip(rows[0].split(","), rows[-1].split(","), strict=True))
+        last = RunDir(run_folder(out / "grid", trial)).read_metrics()[-1]
         late, early = float(last["success_rate"]), float(last["success_rate_early"])
         print(f"  {trial.reward:<13} after {int(last['samples']):>7,} samples: success {late:.0%} (500 steps), "
               f"{early:.0%} (100 steps)")  # fmt: skip

@@ -13,12 +13,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="where to write REPORT.md and the PNGs (default: the runs folder)")
     p.add_argument("--metric", choices=SUCCESS_METRICS, default="success_rate",
                    help="success at the 500-step horizon (default) or within the first 100 steps")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default %(default)s)")
     p.add_argument("--anchors", help="folder of published curves <algo>-<task>.csv (default: the shipped ones)")
-    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap replicates")
+    p.add_argument("--bootstrap", type=int, default=1000, help="bootstrap replicates (rliable; default %(default)s)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    path = write_report(args.runs, args.out, args.metric, args.anchors, reps=args.bootstrap)
+    path = write_report(args.runs, args.out, args.metric, args.anchors, seed=args.seed, reps=args.bootstrap)
     print(f"wrote {path} and its plots in {path.parent}")
     return 0

@@ -22,7 +22,6 @@ them all before training and lists the trials it cannot run and why.
 
 from __future__ import annotations
 
-import csv
 import json
 import shutil
 from collections.abc import Callable
@@ -30,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from clipmotion.experiments.run_dir import atomic_write_json
+from clipmotion.experiments.run_dir import MetricsError, RunDir, atomic_write_json, read_metrics
 from clipmotion.tasks import load_task
 
 IMAGE_REWARDS = {"motion-image": "motion", "zsrm": "zsrm"}
@@ -111,15 +110,19 @@ def run_folder(out: Path, trial: Trial) -> Path:
 
 def evaluated_samples(run: Path) -> int:
     """Samples of the last row of a run's metrics.csv (0 when it has none)."""
-    path = run / "metrics.csv"
-    if not path.is_file():
-        return 0
-    with path.open(newline="") as f:
-        rows = list(csv.DictReader(f))
+    run_dir = RunDir(run)
+    rows = read_metrics(run_dir.metrics_path, require=("samples",))
     try:
         return int(rows[-1]["samples"]) if rows else 0
-    except (KeyError, ValueError):
-        raise ValueError(f"{path}: malformed metrics (no integer 'samples' in its last row)") from None
+    except ValueError:
+        raise MetricsError(
+            f"{run_dir.metrics_path}: malformed metrics (no integer 'samples' in its last row)"
+        ) from None
+
+
+def has_checkpoint(run: Path) -> bool:
+    """Whether a run folder holds a complete checkpoint to resume from."""
+    return RunDir(run).latest_checkpoint() is not None
 
 
 def trial_state(config: GridConfig, out: Path, trial: Trial) -> str:
@@ -127,7 +130,7 @@ def trial_state(config: GridConfig, out: Path, trial: Trial) -> str:
     run = run_folder(out, trial)
     if evaluated_samples(run) >= config.steps:
         return "finished"
-    if (run / "checkpoints" / "latest").is_file():
+    if has_checkpoint(run):
         return "resume"
     return "stale" if run.exists() else "new"
 
@@ -167,7 +170,7 @@ def _train_one(
     path = Path(run)
     if evaluated_samples(path) >= config.steps:
         return "finished"
-    if (path / "checkpoints" / "latest").is_file():
+    if has_checkpoint(path):
         trainer, state = Trainer.resume(path), "resumed"
     else:
         if path.exists():
@@ -276,4 +279,3 @@ def _run_tune(config: GridConfig, out: Path, todo: list[Trial], options: Callabl
             raise RuntimeError(f"grid: {len(errors)} Ray trial(s) failed; first: {errors[0]}")
     finally:
         ray.shutdown()
-

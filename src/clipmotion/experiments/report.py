@@ -1,17 +1,22 @@
-"""The experiment report: success curves, aggregate IQM with stratified bootstrap, tables.
+"""The experiment report: the paper's claim tested with rliable, curves, anchors, tables.
 
 ``clipmotion report RUNS_DIR`` reads every run folder below ``RUNS_DIR`` (a folder with
 ``config.json`` and ``metrics.csv``), groups the runs by (task, reward) over seeds and
 writes ``REPORT.md`` with PNG plots next to it:
 
-* per-task success-rate curves: mean over seeds and a 95% percentile-bootstrap interval
-  of that mean (the paper's Figure 3), with the published TD-MPC2 and SAC curves as
-  reference lines (Metaworld v2, agent steps x 2 = environment steps);
-* an aggregate over tasks: the interquartile mean (IQM) of all (task, seed) scores with
-  a 95% *stratified* bootstrap interval (seeds resampled within each task), the method
-  of ``rliable`` (Agarwal et al. 2021, "Deep RL at the Edge of the Statistical Precipice");
-* samples needed to reach 80% success (first evaluation whose seed-mean is >= 0.8);
-* a table of final success rates.
+* the probability of improvement of every reward over Metaworld's default reward, with a
+  95% stratified-bootstrap interval: the one number that answers the paper's claim;
+* per-task success-rate curves: mean over seeds and a 95% bootstrap interval of that mean
+  (the paper's Figure 3), with the published TD-MPC2 and SAC evaluations as markers at
+  their measured points (Metaworld v2, agent steps x 2 = environment samples), and a
+  table against them where our evaluations fall on the same environment samples;
+* samples to 80% success per (task, reward), counting the seeds that never get there;
+* an aggregate over tasks: the interquartile mean (IQM) with stratified bootstrap
+  intervals, and performance profiles.
+
+All statistics come from ``rliable`` (Agarwal et al. 2021, "Deep RL at the Edge of the
+Statistical Precipice"), whose stratified bootstrap needs the same seeds on every task:
+an aggregate uses the seeds common to the reward's tasks and says how many runs it left out.
 """
 
 from __future__ import annotations
@@ -20,13 +25,16 @@ import csv
 import json
 import math
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from clipmotion.experiments.run_dir import MetricsError, read_metrics
 
 SUCCESS_METRICS = ("success_rate", "success_rate_early")
 """``metrics.csv`` columns a report can plot: success at the 500-step horizon, or within 100."""
@@ -87,21 +95,20 @@ def read_run(run: Path, metric: str = "success_rate") -> Curve:
             raise ReportError(f"{config_path}: no field {key!r}")
     if not metrics_path.is_file():
         raise ReportError(f"{metrics_path}: missing (the run has config.json but no metrics.csv)")
-    with metrics_path.open(newline="") as f:
-        reader = csv.DictReader(f)
-        columns = reader.fieldnames or []
-        if "samples" not in columns or metric not in columns:
-            raise ReportError(f"{metrics_path}: needs columns 'samples' and {metric!r}, has {columns}")
-        samples, success = [], []
-        for line, row in enumerate(reader, start=2):
-            try:
-                samples.append(int(row["samples"]))
-                success.append(float(row[metric]))
-            except (TypeError, ValueError):
-                raise ReportError(
-                    f"{metrics_path}: line {line}: 'samples' must be an integer and {metric!r} a number, "
-                    f"got {row.get('samples')!r}, {row.get(metric)!r}"
-                ) from None
+    try:
+        rows = read_metrics(metrics_path, require=("samples", metric))
+    except MetricsError as e:
+        raise ReportError(str(e)) from None
+    samples, success = [], []
+    for line, row in enumerate(rows, start=2):
+        try:
+            samples.append(int(row["samples"]))
+            success.append(float(row[metric]))
+        except ValueError:
+            raise ReportError(
+                f"{metrics_path}: line {line}: 'samples' must be an integer and {metric!r} a number, "
+                f"got {row['samples']!r}, {row[metric]!r}"
+            ) from None
     s = np.array(success)
     if len(samples) != len(set(samples)) or any(b <= a for a, b in zip(samples, samples[1:], strict=False)):
         raise ReportError(f"{metrics_path}: 'samples' must strictly increase (one row per evaluation)")
@@ -137,13 +144,47 @@ def load_groups(root: Path, metric: str = "success_rate") -> dict[tuple[str, str
 
 
 # ------------------------------------------------------------------ statistics
+#
+# Every interval comes from rliable's stratified bootstrap (Agarwal et al. 2021). rliable
+# draws its resamples from numpy's *global* RNG (``np.random.choice``), so each estimate
+# seeds it from the caller's generator and restores it afterwards: the same seed gives the
+# same report, on any machine with the same numpy.
+
+
+@contextmanager
+def _seeded_global_rng(rng: np.random.Generator) -> Iterator[None]:
+    state = np.random.get_state()
+    np.random.seed(int(rng.integers(2**32 - 1)))
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
+def _estimate(
+    scores: np.ndarray | list[np.ndarray],
+    func: Callable[..., np.ndarray],
+    rng: np.random.Generator,
+    reps: int,
+    level: float = 0.95,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(point, lower, upper)`` of ``func(scores)`` by rliable's stratified bootstrap.
+
+    ``scores`` is a ``(runs, tasks, ...)`` array (runs resampled within each task), or a
+    list of such arrays resampled independently (``func`` then takes one per array).
+    """
+    from rliable import library
+
+    with _seeded_global_rng(rng):
+        point, ci = library.get_interval_estimates({"x": scores}, func, reps=reps, confidence_interval_size=level)
+    return np.atleast_1d(np.asarray(point["x"], dtype=float)), ci["x"][0], ci["x"][1]
 
 
 def iqm(scores: Sequence[float] | np.ndarray) -> float:
     """Interquartile mean: the mean of the middle 50% (25% trimmed from each end).
 
-    Follows ``scipy.stats.trim_mean(x, 0.25)``: ``int(0.25 * n)`` values are cut from each
-    end (for n < 4 nothing is cut, and the IQM is the mean).
+    The same as rliable's ``metrics.aggregate_iqm`` (``scipy.stats.trim_mean(x, 0.25)``):
+    ``int(0.25 * n)`` values are cut from each end (for n < 4 nothing is cut).
     """
     x = np.sort(np.asarray(scores, dtype=float).ravel())
     if x.size == 0:
@@ -152,37 +193,74 @@ def iqm(scores: Sequence[float] | np.ndarray) -> float:
     return float(x[cut : x.size - cut].mean())
 
 
-def bootstrap_mean_ci(values: np.ndarray, rng: np.random.Generator, reps: int = 2000, level: float = 0.95):
-    """Percentile-bootstrap interval of the mean of ``values`` (one per seed)."""
-    v = np.asarray(values, dtype=float)
+def _iqm_per_point(scores: np.ndarray) -> np.ndarray:
+    """IQM over runs and tasks of a ``(runs, tasks, points)`` array, one per point."""
+    from scipy.stats import trim_mean
+
+    return np.atleast_1d(trim_mean(scores.reshape(-1, scores.shape[-1]), 0.25, axis=0))
+
+
+def bootstrap_mean_ci(values: np.ndarray, rng: np.random.Generator, reps: int = 1000, level: float = 0.95):
+    """Percentile-bootstrap interval of the mean of ``values`` (one per seed; rliable, one task)."""
+    v = np.asarray(values, dtype=float).ravel()
     if v.size == 1:
         return float(v[0]), float(v[0])
-    means = v[rng.integers(0, v.size, (reps, v.size))].mean(axis=1)
-    a = (1 - level) / 2
-    return float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
+    _, lo, hi = _estimate(v[:, None], lambda s: np.array([s.mean()]), rng, reps, level)
+    return float(lo[0]), float(hi[0])
+
+
+def _runs_by_tasks(per_task: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+    if isinstance(per_task, np.ndarray) and per_task.ndim == 2:
+        return per_task.astype(float)
+    tasks = [np.asarray(t, dtype=float).ravel() for t in per_task]
+    if not tasks or not all(len(t) for t in tasks):
+        raise ValueError("no scores")
+    if len({len(t) for t in tasks}) > 1:
+        raise ValueError(
+            f"a stratified bootstrap needs the same number of runs on every task, got {[len(t) for t in tasks]}"
+        )
+    return np.stack(tasks, axis=1)
 
 
 def stratified_iqm_ci(
-    per_task: Sequence[np.ndarray], rng: np.random.Generator, reps: int = 2000, level: float = 0.95
+    per_task: Sequence[np.ndarray] | np.ndarray, rng: np.random.Generator, reps: int = 1000, level: float = 0.95
 ) -> tuple[float, float, float]:
-    """IQM over all (task, seed) scores and its stratified-bootstrap interval.
+    """IQM over all (task, seed) scores and its stratified-bootstrap interval (rliable).
 
-    Each replicate resamples the seeds *within* each task with replacement and computes
-    the IQM of the pooled scores, so every task keeps its weight.
+    ``per_task``: one array of seed scores per task (all of one length), or a ``(runs,
+    tasks)`` matrix. Each replicate resamples the seeds *within* each task, so every task
+    keeps its weight.
     """
-    tasks = [np.asarray(t, dtype=float) for t in per_task if len(t)]
-    if not tasks:
-        raise ValueError("no scores")
-    point = iqm(np.concatenate(tasks))
-    stats = np.empty(reps)
-    for r in range(reps):
-        stats[r] = iqm(np.concatenate([t[rng.integers(0, t.size, t.size)] for t in tasks]))
-    a = (1 - level) / 2
-    return point, float(np.quantile(stats, a)), float(np.quantile(stats, 1 - a))
+    from rliable import metrics
+
+    scores = _runs_by_tasks(per_task)
+    point, lo, hi = _estimate(scores, lambda s: np.array([metrics.aggregate_iqm(s)]), rng, reps, level)
+    return float(point[0]), float(lo[0]), float(hi[0])
+
+
+def probability_of_improvement(
+    x: np.ndarray, y: np.ndarray, rng: np.random.Generator, reps: int = 1000, level: float = 0.95
+) -> tuple[float, float, float]:
+    """P(X > Y) of two ``(runs, tasks)`` score matrices with its interval (rliable).
+
+    Per task, the chance that a random run of X beats a random run of Y, ties counting
+    half (Mann-Whitney U / (n_x n_y)); averaged over tasks. The runs of X and Y are
+    resampled independently, each within its tasks.
+    """
+    from rliable import metrics
+
+    point, lo, hi = _estimate(
+        [np.asarray(x, float), np.asarray(y, float)],
+        lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
+        rng,
+        reps,
+        level,
+    )
+    return float(point[0]), float(lo[0]), float(hi[0])
 
 
 def samples_to_reach(points: np.ndarray, means: np.ndarray, threshold: float = THRESHOLD) -> int | None:
-    """First evaluation point whose mean success is >= ``threshold``; None if never."""
+    """First evaluation point whose (mean) success is >= ``threshold``; None if never."""
     hit = np.flatnonzero(np.asarray(means) >= threshold)
     return int(points[hit[0]]) if hit.size else None
 
@@ -200,27 +278,83 @@ class GroupStats:
     final: np.ndarray
     """Each seed's last evaluated success."""
     final_samples: int
-    to_threshold: int | None
+    reach: list[int | None]
+    """Per seed (in ``seeds`` order): samples at which it first reached 80% success, None if never."""
+
+    def reach_text(self) -> str:
+        """``"2/3 seeds; median 60K"``: seeds that never get there count (as later than any
+        evaluation), so the median is ``> budget`` when half of the seeds or more never do."""
+        hits = [r for r in self.reach if r is not None]
+        median = float(np.median([np.inf if r is None else r for r in self.reach]))
+        at = _fmt_samples(int(median)) if math.isfinite(median) else f"> {_fmt_samples(self.final_samples)}"
+        return f"{len(hits)}/{len(self.reach)} seeds; median {at}"
 
 
-def group_stats(g: Group, rng: np.random.Generator, reps: int = 2000) -> GroupStats:
+def group_stats(g: Group, rng: np.random.Generator, reps: int = 1000) -> GroupStats:
     points, values = g.table()
     mean = np.array([v.mean() for v in values])
-    cis = [bootstrap_mean_ci(v, rng, reps) for v in values]
-    final = np.array([c.success[-1] for c in g.curves])
+    lo, hi = mean.copy(), mean.copy()
+    n = np.array([v.size for v in values])
+    full = np.flatnonzero(n == len(g.curves))
+    if len(g.curves) > 1 and full.size:  # the points every seed reached: one bootstrap of (seeds, 1, points)
+        scores = np.stack([values[i] for i in full], axis=1)[:, None, :]
+        _, lo[full], hi[full] = _estimate(scores, lambda s: s.mean(axis=(0, 1)), rng, reps)
+    for i in np.flatnonzero((n != len(g.curves)) & (n > 1)):
+        lo[i], hi[i] = bootstrap_mean_ci(values[i], rng, reps)
+    curves = sorted(g.curves, key=lambda c: c.seed)
     return GroupStats(
         task=g.task,
         reward=g.reward,
         seeds=g.seeds,
         points=points,
         mean=mean,
-        lo=np.array([c[0] for c in cis]),
-        hi=np.array([c[1] for c in cis]),
-        n=np.array([v.size for v in values]),
-        final=final,
+        lo=lo,
+        hi=hi,
+        n=n,
+        final=np.array([c.success[-1] for c in curves]),
         final_samples=int(min(c.samples[-1] for c in g.curves)),
-        to_threshold=samples_to_reach(points, mean),
+        reach=[samples_to_reach(c.samples, c.success) for c in curves],
     )
+
+
+@dataclass(frozen=True)
+class ScoreMatrix:
+    """One reward's scores as rliable wants them: the seeds every one of its tasks has."""
+
+    reward: str
+    tasks: list[str]
+    seeds: list[int]
+    points: np.ndarray
+    """Evaluation points every (task, seed) reached."""
+    scores: np.ndarray
+    """``(seeds, tasks, points)`` success."""
+    left_out: int
+    """Runs of these tasks left out because not every task has their seed."""
+
+    def at(self, samples: int) -> np.ndarray:
+        """``(seeds, tasks)`` success at one evaluation point."""
+        return self.scores[:, :, list(self.points).index(samples)]
+
+
+def score_matrix(
+    groups: dict[tuple[str, str], Group], reward: str, tasks: Iterable[str] | None = None
+) -> ScoreMatrix | None:
+    """The ``(seeds, tasks, points)`` scores of ``reward`` (on ``tasks``, default all it ran);
+    None when no seed is common to all its tasks."""
+    mine = {t: g for (t, r), g in groups.items() if r == reward and (tasks is None or t in set(tasks))}
+    if not mine:
+        return None
+    names = sorted(mine)
+    seeds = sorted(set.intersection(*(set(g.seeds) for g in mine.values())))
+    if not seeds:
+        return None
+    curves = {(t, c.seed): c for t, g in mine.items() for c in g.curves}
+    points = sorted(set.intersection(*(set(curves[(t, s)].samples.tolist()) for t in names for s in seeds)))
+    scores = np.array(
+        [[[curves[(t, s)].success[curves[(t, s)].samples == p][0] for p in points] for t in names] for s in seeds]
+    ).reshape(len(seeds), len(names), len(points))
+    left_out = sum(len(g.curves) for g in mine.values()) - len(seeds) * len(names)
+    return ScoreMatrix(reward, names, seeds, np.array(points, dtype=int), scores, left_out)
 
 
 # ------------------------------------------------------------------ anchors
@@ -298,12 +432,12 @@ def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric
             style = _line_style(s.reward, i)
             ax.plot(s.points, s.mean, label=REWARD_LABEL.get(s.reward, s.reward), **style)
             ax.fill_between(s.points, s.lo, s.hi, color=style["color"], alpha=0.2, linewidth=0)
-        for algo, style in zip(ANCHOR_ALGOS, (":", "--"), strict=True):
+        for algo, marker in zip(ANCHOR_ALGOS, ("x", "+"), strict=True):
             curve = anchor_curve(algo, task, anchors)
-            if curve is not None:
+            if curve is not None:  # their measured points only: no line into the gaps between them
                 x, y = curve
-                keep = np.arange(len(x)) <= np.searchsorted(x, xmax)  # through the first point past xmax
-                ax.plot(x[keep], y[keep], style, color="grey", lw=1.2, marker="x", ms=4,
+                keep = x <= xmax * 1.04
+                ax.plot(x[keep], y[keep], ls="none", color="grey", marker=marker, ms=6, mew=1.5,
                         label=f"{ANCHOR_LABEL[algo]} (published, Metaworld v2, agent steps ×2)")  # fmt: skip
         lo, hi = min(len(s.seeds) for s in mine.values()), max(len(s.seeds) for s in mine.values())
         ax.set_title(f"{task} ({lo if lo == hi else f'{lo}–{hi}'} seed{'s' if hi > 1 else ''})")
@@ -337,23 +471,89 @@ class Aggregate:
     lo: np.ndarray
     hi: np.ndarray
     tasks: int
+    seeds: list[int]
+    left_out: int
+    """Runs not in the aggregate (their seed is missing on another task of the reward)."""
 
 
-def aggregate(stats: list[GroupStats], groups: dict[tuple[str, str], Group], rng, reps: int = 2000) -> list[Aggregate]:
-    """IQM over tasks at each evaluation point every task of a reward reached."""
+def aggregate(groups: dict[tuple[str, str], Group], rng: np.random.Generator, reps: int = 1000) -> list[Aggregate]:
+    """Per reward, the IQM over its tasks (rliable, stratified bootstrap) at each evaluation
+    point every (task, seed) reached, over the seeds all its tasks have."""
     out = []
-    for reward in _order({s.reward for s in stats}):
-        mine = [g for (t, r), g in groups.items() if r == reward]
-        common = sorted(set.intersection(*(set(int(p) for p in g.table()[0]) for g in mine)))
-        pts, vals, los, his = [], [], [], []
-        for p in common:
-            per_task = [g.table()[1][list(g.table()[0]).index(p)] for g in mine]
-            point, lo, hi = stratified_iqm_ci(per_task, rng, reps)
-            pts.append(p)
-            vals.append(point)
-            los.append(lo)
-            his.append(hi)
-        out.append(Aggregate(reward, np.array(pts), np.array(vals), np.array(los), np.array(his), len(mine)))
+    for reward in _order({r for _, r in groups}):
+        m = score_matrix(groups, reward)
+        if m is None or not len(m.points):
+            continue
+        point, lo, hi = _estimate(m.scores, _iqm_per_point, rng, reps)
+        out.append(Aggregate(reward, m.points, point, lo, hi, len(m.tasks), m.seeds, m.left_out))
+    return out
+
+
+@dataclass(frozen=True)
+class Improvement:
+    """P(reward > baseline) on the tasks both ran, at the last evaluation all their runs reached."""
+
+    reward: str
+    baseline: str
+    tasks: list[str]
+    seeds: tuple[list[int], list[int]]
+    samples: int
+    p: float
+    lo: float
+    hi: float
+
+
+def improvements(
+    groups: dict[tuple[str, str], Group], rng: np.random.Generator, reps: int = 1000, baseline: str = "default"
+) -> list[Improvement]:
+    """The probability of improvement of every other reward over ``baseline`` (rliable)."""
+    out = []
+    base_tasks = {t for t, r in groups if r == baseline}
+    for reward in _order({r for _, r in groups}):
+        tasks = sorted({t for t, r in groups if r == reward} & base_tasks)
+        if reward == baseline or not tasks:
+            continue
+        mx, my = score_matrix(groups, reward, tasks), score_matrix(groups, baseline, tasks)
+        if mx is None or my is None:
+            continue
+        common = sorted(set(mx.points.tolist()) & set(my.points.tolist()))
+        if not common:
+            continue
+        at = common[-1]
+        p, lo, hi = probability_of_improvement(mx.at(at), my.at(at), rng, reps)
+        out.append(Improvement(reward, baseline, mx.tasks, (mx.seeds, my.seeds), at, p, lo, hi))
+    return out
+
+
+TAUS = np.linspace(0.0, 1.0, 21)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A performance profile: the fraction of (task, seed) runs with final success > tau."""
+
+    reward: str
+    samples: int
+    fraction: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    tasks: int
+    runs: int
+
+
+def profiles(groups: dict[tuple[str, str], Group], rng: np.random.Generator, reps: int = 1000) -> list[Profile]:
+    """Per reward, its score distribution (rliable) at the last evaluation all its runs reached."""
+    from rliable import library
+
+    out = []
+    for reward in _order({r for _, r in groups}):
+        m = score_matrix(groups, reward)
+        if m is None or not len(m.points):
+            continue
+        final = m.scores[:, :, -1]
+        with _seeded_global_rng(rng):
+            prof, cis = library.create_performance_profile({"x": final}, TAUS, reps=reps)
+        out.append(Profile(reward, int(m.points[-1]), prof["x"], cis["x"][0], cis["x"][1], len(m.tasks), final.size))
     return out
 
 
@@ -364,8 +564,7 @@ def plot_aggregate(aggs: list[Aggregate], out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    shown = [a for a in aggs if len(a.points)]
-    for i, a in enumerate(shown):
+    for i, a in enumerate(aggs):
         style = _line_style(a.reward, i)
         label = f"{REWARD_LABEL.get(a.reward, a.reward)} ({a.tasks} task{'s' if a.tasks != 1 else ''})"
         ax.plot(a.points, a.iqm, label=label, **style)
@@ -374,7 +573,7 @@ def plot_aggregate(aggs: list[Aggregate], out: Path) -> Path:
     ax.xaxis.set_major_formatter(_k_formatter())
     ax.set_xlabel("environment samples")
     ax.set_ylabel("IQM success rate")
-    ax.set_title("Aggregate over tasks: IQM, 95% stratified bootstrap")
+    ax.set_title("Aggregate over tasks: IQM, 95% stratified bootstrap (rliable)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -384,15 +583,83 @@ def plot_aggregate(aggs: list[Aggregate], out: Path) -> Path:
     return path
 
 
+def plot_profiles(profs: list[Profile], out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import plot_utils
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    labels = {
+        p.reward: f"{REWARD_LABEL.get(p.reward, p.reward)} ({p.runs} runs, {_fmt_samples(p.samples)})" for p in profs
+    }
+    plot_utils.plot_performance_profiles(
+        {labels[p.reward]: p.fraction for p in profs},
+        TAUS,
+        performance_profile_cis={labels[p.reward]: (p.lo, p.hi) for p in profs},
+        colors={labels[p.reward]: REWARD_COLOR.get(p.reward, f"C{4 + i}") for i, p in enumerate(profs)},
+        ax=ax,
+        xlabel=r"success rate $\tau$",
+        ylabel=r"fraction of runs with success $> \tau$",
+        labelsize="medium",
+        ticklabelsize="medium",
+    )
+    ax.set_title("Performance profiles at the last common evaluation (rliable)", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "performance_profiles.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _anchor_rows(stats: list[GroupStats], anchors: Path | None, rewards: list[str]) -> list[str]:
+    """Table rows: our seed-mean success at the anchors' measured points (after 0) where we
+    have an evaluation at exactly those environment samples."""
+    rows = []
+    for task in sorted({s.task for s in stats}):
+        mine = {s.reward: s for s in stats if s.task == task}
+        published = {a: anchor_curve(a, task, anchors) for a in ANCHOR_ALGOS}
+        xs = sorted({int(x) for c in published.values() if c is not None for x in c[0] if x > 0})
+        for x in xs:
+            ours = []
+            for r in rewards:
+                s = mine.get(r)
+                hit = np.flatnonzero(s.points == x) if s is not None else []
+                ours.append(f"{s.mean[hit[0]]:.2f} (n={s.n[hit[0]]})" if len(hit) else "—")
+            if all(o == "—" for o in ours):
+                continue
+            theirs = []
+            for a in ANCHOR_ALGOS:
+                c = published[a]
+                at = np.flatnonzero(c[0] == x) if c is not None else []
+                theirs.append(f"{c[1][at[0]]:.2f}" if len(at) else "—")
+            rows.append(f"| {task} | {_fmt_samples(x)} | " + " | ".join(ours + theirs) + " |")
+    return rows
+
+
+def _first_anchor_point(anchors: Path | None, tasks: Iterable[str]) -> int | None:
+    xs = [
+        int(x) for t in tasks for a in ANCHOR_ALGOS if (c := anchor_curve(a, t, anchors)) is not None
+        for x in c[0] if x > 0
+    ]  # fmt: skip
+    return min(xs) if xs else None
+
+
 def write_report(
     root: str | Path,
     out: str | Path | None = None,
     metric: str = "success_rate",
     anchors: str | Path | None = None,
     seed: int = 0,
-    reps: int = 2000,
+    reps: int = 1000,
 ) -> Path:
-    """Write ``REPORT.md`` and its PNGs into ``out`` (default: ``root``); returns the report path."""
+    """Write ``REPORT.md`` and its PNGs into ``out`` (default: ``root``); returns the report path.
+
+    The same runs, ``seed`` and ``reps`` give the same tables (the regeneration test of
+    ``results/`` relies on it).
+    """
     root = Path(root)
     out = Path(out) if out else root
     out.mkdir(parents=True, exist_ok=True)
@@ -403,28 +670,53 @@ def write_report(
     stats = [group_stats(groups[k], rng, reps) for k in sorted(groups)]
     anchor_dir = Path(anchors) if anchors else None
     curves_png = plot_curves(stats, out, anchor_dir, metric)
-    aggs = aggregate(stats, groups, rng, reps)
+    aggs = aggregate(groups, rng, reps)
     agg_png = plot_aggregate(aggs, out)
+    gains = improvements(groups, rng, reps)
+    profs = profiles(groups, rng, reps)
+    prof_png = plot_profiles(profs, out)
 
     tasks = sorted({s.task for s in stats})
     rewards = _order({s.reward for s in stats})
+    label = {r: REWARD_LABEL.get(r, r) for r in rewards}
     by = {(s.task, s.reward): s for s in stats}
+    header = ["| task | " + " | ".join(label[r] for r in rewards) + " |", "|---|" + "---|" * len(rewards)]
     lines = [
         "# CLIP-Motion experiment report",
         "",
         f"Runs folder: `{root}` · metric: `{metric}` · {sum(len(s.seeds) for s in stats)} runs in "
-        f"{len(stats)} (task, reward) groups. Intervals: 95% percentile bootstrap over seeds "
-        f"({reps} replicates); with one seed the interval is the point itself.",
+        f"{len(stats)} (task, reward) groups. All intervals: 95% stratified percentile bootstrap "
+        f"(rliable, {reps} replicates, seed {seed}); with one seed the interval is the point itself.",
+        "",
+        "## Does a motion reward beat the default reward? (probability of improvement)",
+        "",
+        "P(X > Y): on a task drawn uniformly from the tasks both rewards ran, the chance that a run of X "
+        "ends with a higher success rate than a run of Y, ties counting half (rliable's probability of "
+        "improvement). 0.5 means no difference; a claim that X is better needs the lower end of the "
+        "interval above 0.5.",
+        "",
+        "| reward X | over Y | tasks | seeds X / Y | at samples | P(X > Y) [95% CI] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for g in gains:
+        lines.append(
+            f"| {REWARD_LABEL.get(g.reward, g.reward)} | {REWARD_LABEL.get(g.baseline, g.baseline)} | "
+            f"{len(g.tasks)} | {len(g.seeds[0])} / {len(g.seeds[1])} | {_fmt_samples(g.samples)} | "
+            f"**{g.p:.2f}** [{g.lo:.2f}, {g.hi:.2f}] |"
+        )
+    if not gains:
+        lines.append("| — | — | — | — | — | no reward shares a task with the default reward |")
+    lines += [
         "",
         f"![success curves]({curves_png.name})",
         "",
-        "Grey lines: published TD-MPC2 (dotted) and SAC (dashed) curves from the TD-MPC2 repository, "
-        "**Metaworld v2**, x-axis converted from agent steps (action repeat 2) to environment steps (×2).",
+        "Grey markers: the published TD-MPC2 (×) and SAC (+) evaluations from the TD-MPC2 repository, "
+        "**Metaworld v2**, at their measured points only, x-axis converted from agent steps (action repeat 2) "
+        "to environment samples (×2).",
         "",
         "## Final success rate",
         "",
-        "| task | " + " | ".join(REWARD_LABEL.get(r, r) for r in rewards) + " |",
-        "|---|" + "---|" * len(rewards),
+        *header,
     ]
     for t in tasks:
         cells = []
@@ -439,16 +731,35 @@ def write_report(
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
     lines += [
         "",
-        f"## Samples to reach {THRESHOLD:.0%} success (seed-mean)",
+        f"## Samples to reach {THRESHOLD:.0%} success, per seed",
         "",
-        "| task | " + " | ".join(REWARD_LABEL.get(r, r) for r in rewards) + " |",
-        "|---|" + "---|" * len(rewards),
+        f"How many seeds ever reach {THRESHOLD:.0%} success at an evaluation, and the median over *all* seeds "
+        "of the samples at which they first do (a seed that never does counts as later than its last "
+        "evaluation, so the median is `> budget` unless more than half get there).",
+        "",
+        *header,
     ]
     for t in tasks:
+        lines.append(f"| {t} | " + " | ".join(by[(t, r)].reach_text() if (t, r) in by else "—" for r in rewards) + " |")
+    anchor_rows = _anchor_rows(stats, anchor_dir, rewards)
+    lines += ["", "## Against the published curves at matching environment samples", ""]
+    if anchor_rows:
+        lines += [
+            "Seed-mean success of ours where we have an evaluation at one of their measured points "
+            "(TD-MPC2 and SAC: mean of their three seeds; Metaworld v2, environment samples = agent steps × 2).",
+            "",
+            "| task | env samples | " + " | ".join(label[r] for r in rewards) + " | TD-MPC2 | SAC |",
+            "|---|---|" + "---|" * (len(rewards) + 2),
+            *anchor_rows,
+        ]
+    else:
+        first = _first_anchor_point(anchor_dir, tasks)
+        last = max(int(s.points.max()) for s in stats)
         lines.append(
-            f"| {t} | "
-            + " | ".join(_fmt_samples(by[(t, r)].to_threshold) if (t, r) in by else "—" for r in rewards)
-            + " |"
+            f"None: their first measured point after 0 is at {_fmt_samples(first)} environment samples, "
+            f"our last evaluation at {_fmt_samples(last)}."
+            if first is not None
+            else "No published curves for these tasks."
         )
     lines += [
         "",
@@ -456,21 +767,45 @@ def write_report(
         "",
         f"![aggregate]({agg_png.name})",
         "",
-        "| reward | tasks | at samples | IQM [95% CI] |",
-        "|---|---|---|---|",
+        "| reward | tasks | seeds | runs left out | at samples | IQM [95% CI] |",
+        "|---|---|---|---|---|---|",
     ]
     for a in aggs:
-        if len(a.points):
-            lines.append(
-                f"| {REWARD_LABEL.get(a.reward, a.reward)} | {a.tasks} | {_fmt_samples(int(a.points[-1]))} | "
-                f"{a.iqm[-1]:.2f} [{a.lo[-1]:.2f}, {a.hi[-1]:.2f}] |"
-            )
-    if len({a.tasks for a in aggs if len(a.points)}) > 1:
+        lines.append(
+            f"| {REWARD_LABEL.get(a.reward, a.reward)} | {a.tasks} | {', '.join(map(str, a.seeds))} | {a.left_out} | "
+            f"{_fmt_samples(int(a.points[-1]))} | {a.iqm[-1]:.2f} [{a.lo[-1]:.2f}, {a.hi[-1]:.2f}] |"
+        )
+    lines += [
+        "",
+        "rliable's stratified bootstrap needs the same seeds on every task, so each reward's aggregate uses "
+        "the seeds all its tasks have; the other runs are counted under *runs left out*.",
+    ]
+    if len({a.tasks for a in aggs}) > 1:
         lines += [
             "",
             "The rewards above were run on different numbers of tasks, so their IQMs average over "
             "different task sets; compare them per task in the tables above.",
         ]
+    lines += [
+        "",
+        "## Performance profiles",
+        "",
+        f"![performance profiles]({prof_png.name})",
+        "",
+        "The fraction of (task, seed) runs whose success rate exceeds τ at the last evaluation all of the "
+        "reward's runs reached (rliable's score distributions, with 95% stratified-bootstrap bands).",
+        "",
+        "| reward | runs | at samples | > 0 | > 0.5 | ≥ 0.8 success |",
+        "|---|---|---|---|---|---|",
+    ]
+    for pr in profs:
+        final = score_matrix(groups, pr.reward)
+        assert final is not None
+        f = final.scores[:, :, -1]
+        lines.append(
+            f"| {REWARD_LABEL.get(pr.reward, pr.reward)} | {pr.runs} | {_fmt_samples(pr.samples)} | "
+            f"{np.mean(f > 0):.2f} | {np.mean(f > 0.5):.2f} | {np.mean(f >= THRESHOLD):.2f} |"
+        )
     lines += ["", "## Runs", "", "| task | reward | seeds | evaluations |", "|---|---|---|---|"]
     for s in stats:
         lines.append(f"| {s.task} | {s.reward} | {', '.join(map(str, s.seeds))} | {len(s.points)} |")

@@ -24,22 +24,80 @@ import csv
 import io
 import json
 import os
+import pickle
 import shutil
 import tempfile
+import zipfile
+import zlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import torch
+
+from clipmotion.errors import UserError
 
 CONFIG = "config.json"
 METRICS = "metrics.csv"
 CHECKPOINTS = "checkpoints"
 LATEST = "latest"
 AGENT, STATE, REPLAY = "agent.pt", "state.json", "replay.npz"
+T = TypeVar("T")
 
 
 class NotARunError(ValueError):
     """A path that is not a clipmotion run folder."""
+
+
+class CheckpointError(UserError):
+    """A checkpoint file that is missing or cannot be read; the message names the file and the fault."""
+
+
+# what a damaged file raises: torch's zip reader (RuntimeError), pickle, json, numpy's npz
+_READ_ERRORS = (OSError, EOFError, ValueError, KeyError, TypeError, RuntimeError, zipfile.BadZipFile,
+                pickle.UnpicklingError, zlib.error)  # fmt: skip
+
+
+def read_checkpoint_file(path: Path, read: Callable[[Path], T]) -> T:
+    """``read(path)`` of one file of a checkpoint; any failure is a :class:`CheckpointError` naming it."""
+    if not path.is_file():
+        raise CheckpointError(f"{path}: missing")
+    try:
+        return read(path)
+    except _READ_ERRORS as e:
+        detail = str(e).strip().splitlines()[0] if str(e).strip() else "no detail"
+        raise CheckpointError(f"{path}: damaged, cannot be read ({type(e).__name__}: {detail})") from e
+
+
+class MetricsError(ValueError):
+    """A ``metrics.csv`` that cannot be read; the message names the file (and the line)."""
+
+
+def read_metrics(path: str | Path, require: tuple[str, ...] = ()) -> list[dict[str, str]]:
+    """The rows of a ``metrics.csv`` as dicts of strings; ``[]`` when the file does not exist.
+
+    The one reader of metrics files (:class:`RunDir`, the grid, the report and the demo call
+    it). ``require`` names columns the header must have; a row with more or fewer fields
+    than the header is a :class:`MetricsError` naming the file and line.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        columns = reader.fieldnames or []
+        missing = [c for c in require if c not in columns]
+        if missing:
+            need = " and ".join(repr(c) for c in require)
+            raise MetricsError(f"{path}: needs columns {need}, has {columns}")
+        rows = []
+        for row in reader:
+            if None in row or None in row.values():
+                raise MetricsError(
+                    f"{path}: line {reader.line_num}: {len(columns)} columns in the header, another number in this row"
+                )
+            rows.append(row)
+    return rows
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -124,10 +182,7 @@ class RunDir:
         atomic_write_bytes(self.metrics_path, buf.getvalue().encode())
 
     def read_metrics(self) -> list[dict[str, str]]:
-        if not self.metrics_path.exists():
-            return []
-        with open(self.metrics_path, newline="") as f:
-            return list(csv.DictReader(f))
+        return read_metrics(self.metrics_path)
 
     # ------------------------------------------------------------ checkpoints
     def save_checkpoint(
@@ -194,8 +249,20 @@ class RunDir:
         return path
 
 
-def load_checkpoint(path: Path) -> tuple[dict, dict[str, Any]]:
-    """``(agent_state, state)`` of a checkpoint folder, without unpickling arbitrary objects."""
-    agent_state = torch.load(path / AGENT, map_location="cpu", weights_only=True)
-    state = json.loads((path / STATE).read_text())
+def load_checkpoint(path: Path, require: tuple[str, ...] = ("samples",)) -> tuple[dict, dict[str, Any]]:
+    """``(agent_state, state)`` of a checkpoint folder, without unpickling arbitrary objects.
+
+    A damaged or missing ``agent.pt`` or ``state.json``, or a ``state.json`` without one of
+    the keys ``require``, is a :class:`CheckpointError` that names the file.
+    """
+    agent_state = read_checkpoint_file(path / AGENT, lambda p: torch.load(p, map_location="cpu", weights_only=True))
+    if not isinstance(agent_state, dict):
+        raise CheckpointError(f"{path / AGENT}: holds a {type(agent_state).__name__}, not the agent's state dict")
+    state = read_checkpoint_file(path / STATE, lambda p: json.loads(p.read_text()))
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path / STATE}: holds a {type(state).__name__}, not a JSON object")
+    missing = [k for k in require if k not in state]
+    if missing:
+        has = ", ".join(state) or "nothing"
+        raise CheckpointError(f"{path / STATE}: no {', '.join(map(repr, missing))} (it has {has})")
     return agent_state, state
