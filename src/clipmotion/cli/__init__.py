@@ -2,7 +2,10 @@
 
 Each module in :data:`COMMANDS` defines ``register(subparsers)``, which adds its parser
 and sets ``func`` (``args -> exit code``). Errors a user can fix (unknown task, bad
-spec, bad argument) are printed as one line and exit with status 2.
+spec, bad argument: :class:`~clipmotion.errors.UserError`, ``ValueError``,
+``FileNotFoundError``) are printed as one line and exit with status 2; any other exception
+is a bug and keeps its traceback. Output piped into a reader that stops early
+(``clipmotion dataset info DIR | head``) ends the command quietly.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import importlib
 import os
 import sys
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+from clipmotion.errors import UserError
 
 COMMANDS = (
     "clipmotion.cli.tasks",
@@ -44,12 +47,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; before anything imports mujoco
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, KeyError) as e:
-        message = e.args[0] if isinstance(e, KeyError) and e.args else e
-        print(f"clipmotion {args.command}: error: {message}", file=sys.stderr)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a reader that closed the pipe shows here, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        # the Python docs' recipe (library/signal.html, "Note on SIGPIPE"): no more output,
+        # and nothing left to flush at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+    except (UserError, ValueError, FileNotFoundError) as e:
+        print(f"clipmotion {args.command}: error: {e}", file=sys.stderr)
         return 2
 

@@ -18,10 +18,11 @@ never stopped.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -31,7 +32,7 @@ from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, RenderConfig
 from clipmotion.experiments.evaluation import Evaluator
 from clipmotion.experiments.replay import ReplayBuffer
 from clipmotion.experiments.rewards import build_reward, observes_stage
-from clipmotion.experiments.run_dir import RunDir, load_checkpoint
+from clipmotion.experiments.run_dir import REPLAY, CheckpointError, RunDir, load_checkpoint, read_checkpoint_file
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
 from clipmotion.rewards import RewardModel, stage_dim
 from clipmotion.tasks import load_task
@@ -166,11 +167,53 @@ def _render_for(model: Any, cfg: TrainConfig) -> dict[str, Any]:
     return {"size": size, "camera": camera}
 
 
+STATE_KEYS = ("samples", "episodes", "updates", "wall_s", "rows", "last_train_return", "rng", "agent_noise", "workers")
+"""The keys of a checkpoint's ``state.json`` that :meth:`Trainer._restore` reads."""
+
+
+class LoadedCheckpoint(NamedTuple):
+    """The three files of a training checkpoint, read and checked."""
+
+    path: Path
+    agent_state: dict
+    state: dict[str, Any]
+    buffer: ReplayBuffer
+
+    @classmethod
+    def read(cls, path: Path) -> LoadedCheckpoint:
+        """Read ``agent.pt``, ``state.json`` and ``replay.npz``; a damaged one is a :class:`CheckpointError`."""
+        agent_state, state = load_checkpoint(path, STATE_KEYS)
+        return cls(path, agent_state, state, read_checkpoint_file(path / REPLAY, ReplayBuffer.load))
+
+
+def newest_loadable_checkpoint(run: RunDir) -> LoadedCheckpoint | None:
+    """The newest checkpoint of ``run`` whose files all load (a warning names each one skipped).
+
+    ``None`` when the run has no checkpoint; a :class:`CheckpointError` when none loads.
+    """
+    latest = run.latest_checkpoint()
+    candidates = list(dict.fromkeys(([latest] if latest else []) + run.list_checkpoints()[::-1]))
+    errors = []
+    for path in candidates:
+        try:
+            return LoadedCheckpoint.read(path)
+        except CheckpointError as e:
+            errors.append(str(e))
+            warnings.warn(f"skipping checkpoint {path.name}: {e}", stacklevel=3)
+    if errors:
+        raise CheckpointError(f"run {run.path}: no checkpoint can be resumed from: {'; '.join(errors)}")
+    return None
+
+
 class Trainer:
     """Owns the agent, replay buffer, sampler, evaluator and run folder of one run."""
 
     def __init__(
-        self, config: TrainConfig, run: RunDir, checkpoint: Path | None = None, reward_model: RewardModel | None = None
+        self,
+        config: TrainConfig,
+        run: RunDir,
+        checkpoint: Path | LoadedCheckpoint | None = None,
+        reward_model: RewardModel | None = None,
     ) -> None:
         """``reward_model``: the one built from ``config`` already (:meth:`create` has), else built here."""
         self.config = cfg = config
@@ -222,7 +265,10 @@ class Trainer:
 
     @classmethod
     def resume(cls, path: str | Path, steps: int | None = None) -> Trainer:
-        """Continue the run in ``path`` from its latest checkpoint (``steps`` extends it)."""
+        """Continue the run in ``path`` from its latest checkpoint (``steps`` extends it).
+
+        A checkpoint with a damaged file is skipped, with a warning, for the newest one that loads.
+        """
         run = RunDir.open(path)
         run.remove_partial_checkpoints()
         config = TrainConfig.from_dict(run.read_config())
@@ -231,7 +277,7 @@ class Trainer:
             from clipmotion.experiments.run_dir import atomic_write_json
 
             atomic_write_json(run.config_path, config.to_dict())
-        return cls(config, run, run.latest_checkpoint())
+        return cls(config, run, newest_loadable_checkpoint(run))
 
     # ------------------------------------------------------------ checkpoints
     def _state(self) -> dict[str, Any]:
@@ -252,11 +298,12 @@ class Trainer:
             self.samples, self.agent.state_dict(), self._state(), self.buffer.save, self.config.keep_replay
         )
 
-    def _restore(self, path: Path) -> None:
-        agent_state, state = load_checkpoint(path)
+    def _restore(self, checkpoint: Path | LoadedCheckpoint) -> None:
+        loaded = checkpoint if isinstance(checkpoint, LoadedCheckpoint) else LoadedCheckpoint.read(checkpoint)
+        agent_state, state = loaded.agent_state, loaded.state
         self.agent.load_state_dict(agent_state)
         self.agent.set_rng_state(state["agent_noise"])
-        self.buffer = ReplayBuffer.load(path / "replay.npz")
+        self.buffer = loaded.buffer
         self.rng.bit_generator.state = state["rng"]
         self.sampler.set_state(state["workers"])
         self.samples, self.episodes, self.updates = state["samples"], state["episodes"], state["updates"]
