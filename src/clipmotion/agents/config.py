@@ -23,6 +23,9 @@ def _in_range(name: str, value: Any, low: float, high: float, *, low_open: bool 
         raise ValueError(f"DDPGConfig.{name} must be a number in {bracket}{low}, {high}], got {value!r}")
 
 
+PRECISIONS = ("fp32", "bf16")
+
+
 @dataclass(frozen=True)
 class DDPGConfig:
     """DDPG in the DrQ-v2 shape, on state observations.
@@ -64,6 +67,13 @@ class DDPGConfig:
     """Samples over which the std decays linearly from ``std_init`` to ``std_final``."""
     target_noise_clip: float = 0.3
     """Clip of the target-policy smoothing noise (DrQ-v2: 0.3); 0 disables smoothing."""
+    precision: str = "fp32"
+    """Matmul precision of ``update``: "fp32", or "bf16" (autocast: hidden matmuls in bf16 on the
+    CPU's matrix units; weights, Adam state, LayerNorm statistics, TD target, losses and the
+    input layer and output heads stay fp32). ``act`` always runs in fp32."""
+    compile: bool = False
+    """``torch.compile`` the critic loss (TD target included) and the actor loss, one graph each;
+    falls back to eager with a warning where compiling fails (e.g. no C++ compiler)."""
 
     def __post_init__(self) -> None:
         for name in ("hidden_dim", "feature_dim", "encoder_depth", "actor_depth", "critic_depth", "n_step"):
@@ -76,6 +86,10 @@ class DDPGConfig:
         _in_range("std_init", self.std_init, 0.0, float("inf"))
         _in_range("std_final", self.std_final, 0.0, float("inf"))
         _in_range("target_noise_clip", self.target_noise_clip, 0.0, float("inf"))
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"DDPGConfig.precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
+        if not isinstance(self.compile, bool):
+            raise ValueError(f"DDPGConfig.compile must be true or false, got {self.compile!r}")
 
     def std(self, step: int) -> float:
         """Exploration std after ``step`` environment samples (the linear schedule)."""

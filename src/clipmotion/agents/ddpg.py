@@ -20,6 +20,13 @@ target-policy smoothing); Dang & Edelkamp (CLIP-Motion: LayerNorm, SiLU, λ·mea
 >>> metrics = agent.update(batch, step=0)   # {'critic_loss': ..., ...}        # doctest: +SKIP
 
 The agent never logs; the runner logs what ``update`` returns.
+
+Fast paths, behind the same ``update`` (the maths stays in :meth:`DDPGAgent.critic_loss`
+and :meth:`DDPGAgent.actor_loss`): ``DDPGConfig.precision="bf16"`` runs both losses under
+``torch.autocast`` (see ``networks.py`` for what stays fp32), ``DDPGConfig.compile=True``
+compiles each loss into one graph (forward and backward; :mod:`clipmotion.agents.compiling`).
+The target smoothing noise is drawn eagerly outside those graphs, so every mode draws the
+same noise from the same generator.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from clipmotion.agents.compiling import CompiledOnce
 from clipmotion.agents.config import DDPGConfig
 from clipmotion.agents.networks import Actor, Encoder, TwinCritic
 
@@ -101,6 +109,15 @@ class DDPGAgent:
         self._target_params = list(self.critic_target.parameters())
         self.update_generator = torch.Generator(device=self.device).manual_seed(seed)
         """Target-policy smoothing noise of :meth:`update`."""
+        self._critic_loss: CompiledOnce | None = None
+        self._actor_loss: CompiledOnce | None = None
+        if cfg.compile:
+            self._critic_loss = CompiledOnce(self.critic_loss, "critic_loss")
+            self._actor_loss = CompiledOnce(self.actor_loss, "actor_loss")
+
+    def _autocast(self) -> torch.autocast:
+        """bf16 autocast for ``precision="bf16"``, else a disabled (no-op) one."""
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.config.precision == "bf16")
 
     # ---------------------------------------------------------------- acting
     @torch.inference_mode()
@@ -118,35 +135,56 @@ class DDPGAgent:
         return np.clip(mu + noise, -1.0, 1.0).astype(np.float32)
 
     # ---------------------------------------------------------------- losses
+    def target_noise(self, batch: Batch, step: int) -> torch.Tensor | None:
+        """``(B, A)`` clipped smoothing noise ε ~ clip(N(0, std(step)²)) of the target action; None when off."""
+        cfg = self.config
+        if cfg.target_noise_clip <= 0:
+            return None
+        noise = torch.randn(batch.action.shape, generator=self.update_generator, device=self.device)  # (B, A)
+        return (noise * cfg.std(step)).clamp_(-cfg.target_noise_clip, cfg.target_noise_clip)
+
     def td_target(self, batch: Batch, step: int) -> torch.Tensor:
         """``(B,)`` TD target ``r + γᵏ · not_done · min_j Q̄_j(s', π(s') + ε)``, without grad."""
-        cfg = self.config
+        return self._td_target(batch, self.target_noise(batch, step))
+
+    def _td_target(self, batch: Batch, noise: torch.Tensor | None) -> torch.Tensor:
         with torch.no_grad():
-            next_feature = self.encoder(batch.next_obs)  # (B, F)
-            next_action = self.actor(next_feature)  # (B, A)
-            if cfg.target_noise_clip > 0:
-                std = cfg.std(step)
-                noise = torch.randn(next_action.shape, generator=self.update_generator, device=self.device)
-                noise = (noise * std).clamp_(-cfg.target_noise_clip, cfg.target_noise_clip)
-                next_action = (next_action + noise).clamp_(-1.0, 1.0)
-            target_q = self.critic_target(next_feature, next_action).min(dim=0).values  # (B,)
-            discount = cfg.discount if batch.discount is None else batch.discount  # γ or (B,) γᵏ
+            with self._autocast():
+                next_feature = self.encoder(batch.next_obs)  # (B, F)
+                next_action = self.actor(next_feature)  # (B, A), fp32 head
+                if noise is not None:
+                    next_action = (next_action + noise).clamp(-1.0, 1.0)
+                target_q = self.critic_target(next_feature, next_action).min(dim=0).values  # (B,), fp32 head
+            discount = self.config.discount if batch.discount is None else batch.discount  # γ or (B,) γᵏ
             return batch.reward + discount * batch.not_done * target_q
+
+    def critic_loss(
+        self, batch: Batch, noise: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``Σ_k mean (Q_k(s, a) − y)²`` with ``y`` from :meth:`td_target` (smoothing noise ``noise``).
+
+        Returns the loss, ``q`` ``(2, B)``, ``y`` ``(B,)`` and the features ``(B, F)`` of ``s``.
+        """
+        y = self._td_target(batch, noise)  # (B,)
+        with self._autocast():
+            feature = self.encoder(batch.obs)  # (B, F)
+            q = self.critic(feature, batch.action)  # (2, B), fp32 head
+        loss = (q - y).pow(2).mean(dim=1).sum()
+        return loss, q, y, feature
 
     def actor_loss(self, feature: torch.Tensor) -> torch.Tensor:
         """``−mean min(Q1, Q2)(s, π(s)) + λ · mean ‖π(s)‖²`` on *detached* features."""
         feature = feature.detach()
-        action = self.actor(feature)  # (B, A)
-        q = self.critic(feature, action).min(dim=0).values  # (B,)
+        with self._autocast():
+            action = self.actor(feature)  # (B, A), fp32 head
+            q = self.critic(feature, action).min(dim=0).values  # (B,)
         return -q.mean() + self.config.action_l2 * action.pow(2).sum(dim=-1).mean()
 
     # ---------------------------------------------------------------- updates
     def update_critic(self, batch: Batch, step: int) -> tuple[dict[str, float], torch.Tensor]:
         """One Adam step of encoder + critics; returns metrics and the (pre-step) features."""
-        y = self.td_target(batch, step)  # (B,)
-        feature = self.encoder(batch.obs)  # (B, F)
-        q = self.critic(feature, batch.action)  # (2, B)
-        loss = (q - y).pow(2).mean(dim=1).sum()
+        noise = self.target_noise(batch, step)
+        loss, q, y, feature = (self._critic_loss or self.critic_loss)(batch, noise)
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.critic_opt.step()
@@ -160,8 +198,12 @@ class DDPGAgent:
 
     def update_actor(self, feature: torch.Tensor) -> dict[str, float]:
         """One Adam step of the actor; only actor parameters receive gradients."""
-        loss = self.actor_loss(feature)
-        grads = torch.autograd.grad(loss, self._actor_params)
+        self.critic.requires_grad_(False)  # only input gradients through Q (a compiled backward would do all)
+        try:
+            loss = (self._actor_loss or self.actor_loss)(feature)
+            grads = torch.autograd.grad(loss, self._actor_params)
+        finally:
+            self.critic.requires_grad_(True)
         for p, g in zip(self._actor_params, grads, strict=True):
             p.grad = g
         self.actor_opt.step()
@@ -178,6 +220,8 @@ class DDPGAgent:
         metrics.update(self.update_actor(feature))
         self.update_target()
         metrics["std"] = self.config.std(step)
+        if self._critic_loss is not None and self._actor_loss is not None:
+            metrics["compile_s"] = (self._critic_loss.seconds or 0.0) + (self._actor_loss.seconds or 0.0)
         return metrics
 
     # ---------------------------------------------------------------- state

@@ -3,6 +3,13 @@
 Every hidden layer is Linear → LayerNorm → SiLU. The two critics are one batched network
 (weights of shape ``(2, in, out)``, one ``baddbmm`` per layer) instead of two modules, so
 one update runs one forward and one backward pass for both critics.
+
+Mixed precision (``DDPGConfig.precision="bf16"``) runs the networks under
+``torch.autocast``: the hidden matmuls go to bf16 on the CPU's matrix units, while the
+layers whose inputs or outputs need full precision stay fp32 (:class:`FullPrecisionLinear`
+and ``EnsembleLinear(full_precision=True)``): the encoder's first layer, which sees raw
+states (bf16 keeps 8 bits: 2 mm at 0.5 m), and the output heads, which give the Q values
+of the TD error and the actions. Parameters are fp32 in every mode.
 """
 
 from __future__ import annotations
@@ -14,15 +21,29 @@ import torch.nn.functional as F
 from torch import nn
 
 
-def mlp(in_dim: int, hidden_dim: int, depth: int, out_dim: int | None) -> nn.Sequential:
-    """``depth`` Linear→LayerNorm→SiLU layers, then a plain Linear to ``out_dim`` if given."""
+class FullPrecisionLinear(nn.Linear):
+    """``nn.Linear`` that autocast leaves in fp32 (same parameters and state dict keys)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(x.device.type, enabled=False):
+            return super().forward(x.float())
+
+
+def mlp(
+    in_dim: int, hidden_dim: int, depth: int, out_dim: int | None, *, full_precision_input: bool = False
+) -> nn.Sequential:
+    """``depth`` Linear→LayerNorm→SiLU layers, then a plain fp32 Linear to ``out_dim`` if given.
+
+    ``full_precision_input`` keeps the first layer in fp32 under autocast too.
+    """
     layers: list[nn.Module] = []
     width = in_dim
-    for _ in range(depth):
-        layers += [nn.Linear(width, hidden_dim), nn.LayerNorm(hidden_dim), nn.SiLU()]
+    for i in range(depth):
+        linear = FullPrecisionLinear if full_precision_input and i == 0 else nn.Linear
+        layers += [linear(width, hidden_dim), nn.LayerNorm(hidden_dim), nn.SiLU()]
         width = hidden_dim
     if out_dim is not None:
-        layers.append(nn.Linear(width, out_dim))
+        layers.append(FullPrecisionLinear(width, out_dim))
     return nn.Sequential(*layers)
 
 
@@ -31,9 +52,10 @@ class Encoder(nn.Module):
 
     def __init__(self, obs_dim: int, hidden_dim: int, feature_dim: int, depth: int) -> None:
         super().__init__()
-        self.net = mlp(obs_dim, hidden_dim, depth - 1, None)
+        self.net = mlp(obs_dim, hidden_dim, depth - 1, None, full_precision_input=True)
         width = hidden_dim if depth > 1 else obs_dim
-        self.out = nn.Sequential(nn.Linear(width, feature_dim), nn.LayerNorm(feature_dim), nn.SiLU())
+        linear = nn.Linear if depth > 1 else FullPrecisionLinear  # raw states: fp32
+        self.out = nn.Sequential(linear(width, feature_dim), nn.LayerNorm(feature_dim), nn.SiLU())
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.out(self.net(obs))
@@ -51,10 +73,14 @@ class Actor(nn.Module):
 
 
 class EnsembleLinear(nn.Module):
-    """``k`` independent linear layers applied as one batched matmul: ``(k, B, in) -> (k, B, out)``."""
+    """``k`` independent linear layers applied as one batched matmul: ``(k, B, in) -> (k, B, out)``.
 
-    def __init__(self, k: int, in_dim: int, out_dim: int) -> None:
+    ``full_precision=True``: autocast leaves this layer in fp32 (output heads).
+    """
+
+    def __init__(self, k: int, in_dim: int, out_dim: int, full_precision: bool = False) -> None:
         super().__init__()
+        self.full_precision = full_precision
         self.weight = nn.Parameter(torch.empty(k, in_dim, out_dim))
         self.bias = nn.Parameter(torch.empty(k, 1, out_dim))
         bound = 1.0 / math.sqrt(in_dim)  # nn.Linear's default initialisation, per member
@@ -62,6 +88,9 @@ class EnsembleLinear(nn.Module):
         nn.init.uniform_(self.bias, -bound, bound)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.full_precision:
+            with torch.autocast(x.device.type, enabled=False):
+                return torch.baddbmm(self.bias, x.float(), self.weight)
         return torch.baddbmm(self.bias, x, self.weight)
 
 
@@ -90,7 +119,7 @@ class TwinCritic(nn.Module):
         for _ in range(depth):
             layers += [EnsembleLinear(k, width, hidden_dim), EnsembleLayerNorm(k, hidden_dim), nn.SiLU()]
             width = hidden_dim
-        layers.append(EnsembleLinear(k, width, 1))
+        layers.append(EnsembleLinear(k, width, 1, full_precision=True))
         self.net = nn.Sequential(*layers)
 
     def forward(self, feature: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

@@ -67,6 +67,9 @@ def _agent_config(pairs: list[tuple[str, str]]) -> DDPGConfig:
     for key, text in pairs:
         if key not in _AGENT_FLAGS:
             raise ValueError(f"unknown agent field {key!r}; known: {', '.join(_AGENT_FLAGS)}")
+        if _AGENT_FLAGS[key] in ("str", str):  # precision=bf16: a bare word, not JSON
+            values[key] = text
+            continue
         try:
             values[key] = json.loads(text)
         except json.JSONDecodeError as e:
