@@ -1,0 +1,146 @@
+"""Every committed ``results/**/REPORT.md`` is regenerated from the committed run folders.
+
+The mechanism (see ``results/README.md``): ``git ls-files results`` lists the reports; each
+report's folder has a README.md that records the ``clipmotion report RUNS --out FOLDER``
+command; the committed files under RUNS are copied into a temporary tree, the report is
+written from them into a temporary folder, and its table lines must equal the committed ones.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shlex
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from clipmotion.cli import build_parser
+from clipmotion.experiments.report import write_report
+
+REPO = Path(__file__).resolve().parents[1]
+COMMAND = re.compile(r"clipmotion report[ \t]+([^\n`]*)")
+
+
+def git_files(repo: Path, under: str) -> list[str]:
+    out = subprocess.run(
+        ["git", "ls-files", "-z", "--", under], cwd=repo, capture_output=True, text=True, check=True
+    ).stdout
+    return sorted(f for f in out.split("\0") if f)
+
+
+def committed_reports(repo: Path) -> list[str]:
+    return [f for f in git_files(repo, "results") if Path(f).name == "REPORT.md"]
+
+
+def report_command(repo: Path, folder: str):
+    """The parsed ``clipmotion report`` command in ``folder/README.md`` that writes into ``folder``."""
+    readme = repo / folder / "README.md"
+    if not readme.is_file():
+        raise AssertionError(f"{folder}/REPORT.md is committed but {folder}/README.md (its command) is not there")
+    parser = build_parser()
+    found = []
+    for m in COMMAND.finditer(readme.read_text()):
+        args = parser.parse_args(["report", *shlex.split(m.group(1), comments=True)])
+        found.append(args.out or args.runs)
+        if Path(args.out or args.runs) == Path(folder):
+            return args
+    raise AssertionError(
+        f"{folder}/README.md records no `clipmotion report RUNS --out {folder}` command (found --out: {found})"
+    )
+
+
+def tables(text: str) -> list[str]:
+    return [line for line in text.splitlines() if line.startswith("|")]
+
+
+def regenerate(repo: Path, report: str, tmp: Path) -> tuple[list[str], list[str]]:
+    """(committed table lines, regenerated table lines) of one committed REPORT.md."""
+    folder = str(Path(report).parent)
+    args = report_command(repo, folder)
+    runs = git_files(repo, args.runs)
+    if not any(Path(f).name == "metrics.csv" for f in runs):
+        raise AssertionError(f"{report}: no committed metrics.csv under {args.runs} to regenerate it from")
+    for f in runs:  # only what is committed: no local runs, no checkpoints
+        (tmp / "tree" / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(repo / f, tmp / "tree" / f)
+    anchors = repo / args.anchors if args.anchors else None
+    new = write_report(tmp / "tree" / args.runs, tmp / "out", args.metric, anchors, seed=args.seed, reps=args.bootstrap)
+    return tables((repo / report).read_text()), tables(new.read_text())
+
+
+@pytest.mark.parametrize("report", committed_reports(REPO) or ["(none committed yet)"])
+def test_committed_report_is_regenerated_from_committed_runs(report, tmp_path):
+    if report == "(none committed yet)":
+        # Nothing to regenerate is a fact to check, not a skip: every REPORT.md git lists is a case above.
+        assert committed_reports(REPO) == []
+        return
+    committed, regenerated = regenerate(REPO, report, tmp_path)
+    assert committed, f"{report} has no tables"
+    assert regenerated == committed, f"{report} differs from the report regenerated from its committed runs"
+
+
+# ---------------------------------------------------------------- the mechanism on a fixture
+
+
+def _run(root: Path, task: str, reward: str, seed: int, success: list[float]) -> None:
+    run = root / task / reward / f"seed{seed}"
+    run.mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"task": task, "reward": reward, "seed": seed}))
+    rows = ["samples,episodes,success_rate,success_rate_early"]
+    rows += [f"{i * 1000},{i * 10},{v},{v}" for i, v in enumerate(success)]
+    (run / "metrics.csv").write_text("\n".join(rows) + "\n")
+
+
+def _git(repo: Path, *args: str) -> None:
+    subprocess.run(["git", *args], cwd=repo, check=True, capture_output=True,
+                   env={"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+                        "GIT_COMMITTER_EMAIL": "t@t", "HOME": str(repo), "PATH": "/usr/bin:/bin"})  # fmt: skip
+
+
+@pytest.fixture
+def fixture_repo(tmp_path) -> Path:
+    """A tiny repository with one committed-style result: results/tiny/ (runs, README, REPORT.md)."""
+    repo = tmp_path / "repo"
+    folder = repo / "results" / "tiny"
+    for seed, offset in enumerate((0.0, 0.1)):
+        _run(folder / "runs", "button-press-v3", "motion-state", seed, [0.0, 0.5 + offset, 0.8 + offset])
+        _run(folder / "runs", "button-press-v3", "default", seed, [0.0, 0.2 + offset, 0.4 + offset])
+    (folder / "README.md").write_text(
+        "# tiny\n\n```bash\nclipmotion report results/tiny/runs --out results/tiny --bootstrap 100\n```\n"
+    )
+    write_report(folder / "runs", folder, reps=100)
+    (repo / ".gitignore").write_text((REPO / ".gitignore").read_text())
+    (folder / "runs" / "button-press-v3" / "default" / "seed0" / "checkpoints").mkdir()
+    (folder / "runs" / "button-press-v3" / "default" / "seed0" / "checkpoints" / "latest").write_text("x")
+    _git(repo, "init", "-q")
+    _git(repo, "add", ".")
+    _git(repo, "commit", "-q", "-m", "tiny result")
+    return repo
+
+
+def test_the_mechanism_regenerates_a_committed_result(fixture_repo, tmp_path):
+    assert committed_reports(fixture_repo) == ["results/tiny/REPORT.md"]
+    files = git_files(fixture_repo, "results/tiny/runs")
+    assert "results/tiny/runs/button-press-v3/default/seed0/metrics.csv" in files  # the ignore rule keeps them
+    assert not any("checkpoints" in f for f in files)  # and leaves checkpoints out
+    committed, regenerated = regenerate(fixture_repo, "results/tiny/REPORT.md", tmp_path / "a")
+    assert len(committed) > 10 and regenerated == committed
+
+
+def test_the_mechanism_fails_on_a_changed_run(fixture_repo, tmp_path):
+    metrics = fixture_repo / "results/tiny/runs/button-press-v3/motion-state/seed1/metrics.csv"
+    metrics.write_text(metrics.read_text().replace("0.9", "0.3"))
+    committed, regenerated = regenerate(fixture_repo, "results/tiny/REPORT.md", tmp_path / "a")
+    assert regenerated != committed
+
+
+def test_the_mechanism_fails_without_committed_runs_or_command(fixture_repo, tmp_path):
+    _git(fixture_repo, "rm", "-r", "-q", "--cached", "results/tiny/runs")
+    with pytest.raises(AssertionError, match="no committed metrics.csv under results/tiny/runs"):
+        regenerate(fixture_repo, "results/tiny/REPORT.md", tmp_path / "a")
+    (fixture_repo / "results/tiny/README.md").write_text("clipmotion report results/tiny/runs --out elsewhere\n")
+    with pytest.raises(AssertionError, match="records no `clipmotion report RUNS --out results/tiny`"):
+        regenerate(fixture_repo, "results/tiny/REPORT.md", tmp_path / "b")
