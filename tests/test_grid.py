@@ -99,3 +99,24 @@ def test_bad_grids():
         grid(seeds=())
     with pytest.raises(ValueError, match=r"\['seed'\] are set per trial"):
         grid(train={**TINY, "seed": 3})
+
+
+def test_a_fresh_clone_skips_committed_finished_trials(tmp_path):
+    """A run folder with only config.json + metrics.csv (what git keeps of a trial) reaching
+    the grid's samples is finished without any checkpoint; the other trial is trained."""
+    done, todo = Trial("button-press-v3", "motion-state", 0), Trial("button-press-v3", "default", 0)
+    config = grid()
+    committed = run_folder(tmp_path / "clone", done)
+    committed.mkdir(parents=True)
+    (committed / "config.json").write_text(json.dumps(config._trial_dict(done)))
+    (committed / "metrics.csv").write_text("samples,episodes,success_rate\n0,0,0.0\n150,3,0.0\n300,6,1.0\n")
+    before = (committed / "metrics.csv").read_text()
+    assert trial_state(config, tmp_path / "clone", done) == "finished"
+    result = run_grid(config, tmp_path / "clone", log=lambda _: None, progress=False)
+    assert result.skipped_finished == [done] and result.ran == [todo]
+    assert (committed / "metrics.csv").read_text() == before
+    assert sorted(p.name for p in committed.iterdir()) == ["config.json", "metrics.csv"]  # not retrained
+    assert [r.split(",")[0] for r in metrics(tmp_path / "clone", todo).strip().splitlines()[1:]] == ["0", "150", "300"]
+    # short of the target and without a checkpoint: rerun from scratch, the old folder kept aside
+    (committed / "metrics.csv").write_text("samples,episodes,success_rate\n0,0,0.0\n150,3,0.0\n")
+    assert trial_state(grid(rewards=("motion-state",)), tmp_path / "clone", done) == "stale"
