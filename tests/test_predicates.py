@@ -55,4 +55,20 @@ def test_moved_and_level_motion():
 )
 def test_behind(gripper, expected):
     obj, target = pts([0, 0, 0]), pts([1, 0, 0])
-    assert P.behind(pts(gripper), obj, target).tolist() == [expected]
+    assert P.behind(pts(gripper), obj, obj, target).tolist() == [expected]
+
+
+def test_behind_and_between_are_judged_at_the_grip_point_with_a_margin():
+    # the object moves along +x; its grip point is 5 cm behind its observed position
+    obj, at, target = pts([0, 0, 0]), pts([-0.05, 0, 0]), pts([1, 0, 0])
+    # hands 3 cm behind the grip point, 1 cm past it, 3 cm past it (still behind obj)
+    hands = pts([-0.08, 0, 0], [-0.04, 0, 0], [-0.02, 0, 0])
+    ones = np.ones((3, 1))
+    args = (hands, at * ones, obj * ones, target * ones)
+    assert P.behind(*args).tolist() == [True, False, False]
+    assert P.behind(*args, margin=0.02).tolist() == [True, True, False]
+    assert P.between(*args).tolist() == [False, True, True]
+    assert P.between(*args, margin=0.02).tolist() == [False, True, True]
+    assert P.between(*args, margin=0.04).tolist() == [True, True, True]
+    # judged at the observed position, every one of these hands would be behind
+    assert P.behind(hands, obj * ones, obj * ones, target * ones).tolist() == [True, True, True]

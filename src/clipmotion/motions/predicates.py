@@ -63,13 +63,25 @@ def level_motion(p: Array, p_next: Array, max_rise: float) -> Array:
     return np.abs(p_next[..., 2] - p[..., 2]) <= max_rise
 
 
-def behind(gripper: Array, obj: Array, target: Array) -> Array:
+def behind(gripper: Array, at: Array, obj: Array, target: Array, margin: float = 0.0) -> Array:
     """The gripper is on the far side of the object from the target (it can push it).
 
-    True when ``(obj - gripper) · (target - obj) >= 0``; the opposite side (the gripper
-    between the object and the target) is where a hooked or held object is pulled from.
+    ``at`` is the point where the gripper acts on the object (its grip point) and
+    ``target - obj`` the way the object is to move. True when the gripper is at most
+    ``margin`` past ``at`` along that way: ``(at - gripper) · u >= -margin`` with ``u``
+    the unit direction (a pushing gripper presses into its contact point).
     """
-    return np.einsum("...i,...i->...", obj - gripper, target - obj) >= 0.0
+    to_target = target - obj  # (B, 3)
+    dot = np.einsum("...i,...i->...", at - gripper, to_target)
+    return dot >= -margin * norm(to_target)
+
+
+def between(gripper: Array, at: Array, obj: Array, target: Array, margin: float = 0.0) -> Array:
+    """The gripper is between the object and the target (it can pull it): the mirror of
+    :func:`behind`, ``(gripper - at) · u >= -margin``."""
+    to_target = target - obj  # (B, 3)
+    dot = np.einsum("...i,...i->...", gripper - at, to_target)
+    return dot >= -margin * norm(to_target)
 
 
 def both(a: Array, b: Array) -> Array:

@@ -50,12 +50,16 @@ def level_motion(p: Vec, p_next: Vec, max_rise: float) -> bool:
     return abs(p_next[2] - p[2]) <= max_rise
 
 
-def behind(gripper: Vec, obj: Vec, target: Vec) -> bool:
-    return (
-        (obj[0] - gripper[0]) * (target[0] - obj[0])
-        + (obj[1] - gripper[1]) * (target[1] - obj[1])
-        + (obj[2] - gripper[2]) * (target[2] - obj[2])
-    ) >= 0.0
+def behind(gripper: Vec, at: Vec, obj: Vec, target: Vec, margin: float = 0.0) -> bool:
+    t0, t1, t2 = target[0] - obj[0], target[1] - obj[1], target[2] - obj[2]
+    dot = (at[0] - gripper[0]) * t0 + (at[1] - gripper[1]) * t1 + (at[2] - gripper[2]) * t2
+    return dot >= -margin * math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+
+
+def between(gripper: Vec, at: Vec, obj: Vec, target: Vec, margin: float = 0.0) -> bool:
+    t0, t1, t2 = target[0] - obj[0], target[1] - obj[1], target[2] - obj[2]
+    dot = (gripper[0] - at[0]) * t0 + (gripper[1] - at[1]) * t1 + (gripper[2] - at[2]) * t2
+    return dot >= -margin * math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
 
 
 def both(a: bool, b: bool) -> bool:

@@ -22,7 +22,8 @@ PULL x→y   gripper near x, between x and y         x approaches y
 SLIDE x→y  gripper near x                          x approaches y, staying at its height
 =========  ======================================  =========================================
 
-"near" is within ``near`` metres of the entity's grip point; "approaches" is
+"near" is within ``near`` metres of the entity's grip point, and the side of x that PUSH
+and PULL ask for is judged at the grip point too; "approaches" is
 :func:`~clipmotion.motions.predicates.approaching` with ``cos_min`` and ``min_disp``.
 """
 
@@ -58,6 +59,10 @@ class Thresholds:
     closed_level: float = 0.8
     """Closed: openness below this. An empty closed gripper reads about 0.3, one
     holding a puck about 0.45-0.7, an open one 1.0."""
+    side_margin: float = 0.02
+    """PUSH / PULL: the gripper may be this far on the wrong side of the grip point (along
+    the object's way to its target) and still count as behind / between: a pushing
+    gripper presses into its contact point (window-close's expert sits ~1 cm past it)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -66,7 +71,7 @@ class Thresholds:
                 raise ValueError(f"threshold {f.name!r} must be a finite number, got {value!r}")
         if not self.near > 0:
             raise ValueError(f"threshold 'near' must be > 0, got {self.near!r}")
-        for name in ("min_disp", "close_delta"):
+        for name in ("min_disp", "close_delta", "side_margin"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"threshold {name!r} must be >= 0, got {getattr(self, name)!r}")
         if not -1.0 <= self.cos_min < 1.0:
@@ -121,14 +126,19 @@ def _held_pre(m: Motion, s: Scene, P: ModuleType) -> Any:
     return P.both(_near_pre(m, s, P), P.closed(s.openness, m.thresholds.closed_level))
 
 
+def _side_args(m: Motion, s: Scene) -> tuple[Any, Any, Any, Any, float]:
+    # judged at the grip point, not the observed position: on handle-press the hand
+    # presses on a grip point away from the handle's observed position, and from that
+    # position a hand pressing at the grip point would count as "between"
+    return s.gripper, s.grip_points[m.object], s.positions[m.object], s.positions[m.target], m.thresholds.side_margin
+
+
 def _push_pre(m: Motion, s: Scene, P: ModuleType) -> Any:
-    side = P.behind(s.gripper, s.positions[m.object], s.positions[m.target])
-    return P.both(_near_pre(m, s, P), side)
+    return P.both(_near_pre(m, s, P), P.behind(*_side_args(m, s)))
 
 
 def _pull_pre(m: Motion, s: Scene, P: ModuleType) -> Any:
-    side = P.behind(s.gripper, s.positions[m.object], s.positions[m.target])
-    return P.both(_near_pre(m, s, P), P.negate(side))
+    return P.both(_near_pre(m, s, P), P.between(*_side_args(m, s)))
 
 
 def _gripper_approaches(m: Motion, s: Scene, s2: Scene, P: ModuleType) -> Any:

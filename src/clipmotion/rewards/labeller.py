@@ -21,7 +21,7 @@ from clipmotion.motions import Scene
 from clipmotion.rewards.base import Transitions, register_reward
 from clipmotion.tasks import TaskSpec
 
-LABELLER_VERSION = "state-labeller/1"
+LABELLER_VERSION = "state-labeller/2"
 """Recorded next to stored labels; bump when the matching rule or a predicate changes."""
 
 
