@@ -7,6 +7,11 @@ Matching rule, for a task with motions ``1..n-1`` and the goal state ``n``:
    and whose effect holds on ``(s, s')``;
 3. otherwise it is 0, an *unwanted motion*.
 
+So a step that follows two motions gets the later one (a gripper that closes while still
+approaching the object, within ``near`` of it, is *grasp*, not *reach*). Reach's
+precondition ("not yet near") and grasp's ("near") exclude each other, so outside
+``near`` that step is *reach*: a spec whose expert closes early widens grasp's ``near``.
+
 The reward is ``r = I / n``. :meth:`MotionLabeller.labels` is batched (one numpy
 expression per motion over the whole batch); :meth:`MotionLabeller.label_step` labels a
 single transition with the same motion tests on plain floats (numpy's per-call overhead
