@@ -146,6 +146,18 @@ def test_motion_image_reward_labels_by_argmax_and_rewards_i_over_n(trained, spli
         make_reward("motion-image", load_task("pick-place-v3"), model=str(path))
 
 
+def test_building_or_running_an_image_reward_leaves_the_thread_count_alone(trained, splits):
+    """``threads`` applies while the model scores a batch; the process keeps its own setting."""
+    path, clf, _ = trained
+    o, o2 = splits[1].pairs(np.arange(8))
+    batch = Transitions(obs=np.zeros((8, 39)), next_obs=np.zeros((8, 39)), frames=o, next_frames=o2)
+    before = torch.get_num_threads()
+    reward = make_reward("motion-image", TASK, model=str(path), threads=before + 1)
+    assert torch.get_num_threads() == before
+    np.testing.assert_array_equal(reward.labels(batch), clf.similarities(o, o2).argmax(1))
+    assert torch.get_num_threads() == before
+
+
 def test_motion_image_reward_in_the_wrapper_matches_the_model_on_rendered_frames(trained):
     path, clf, _ = trained
     reward = make_reward("motion-image", TASK, model=str(path))

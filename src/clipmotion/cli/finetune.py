@@ -48,13 +48,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import torch
-
     from clipmotion.vision.datasets import read_split
     from clipmotion.vision.model import resolve_arch
     from clipmotion.vision.train import FinetuneConfig, finetune
 
-    torch.set_num_threads(args.threads)
     task = load_task(args.task)
     arch = resolve_arch(args.config)
     pretrained = args.pretrained

@@ -157,7 +157,6 @@ class ShardCollector:
     """
 
     def __init__(self, config: CollectConfig, loaders: dict[str, PolicyLoader] | None = None) -> None:
-        os.environ.setdefault("MUJOCO_GL", "egl")
         self.config = config
         self.task: TaskSpec = load_task(config.task)
         self.labeller = MotionLabeller(self.task)

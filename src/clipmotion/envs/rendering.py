@@ -17,10 +17,8 @@ import os
 import weakref
 from dataclasses import dataclass
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
 CAMERAS = ("corner", "corner2", "corner3", "corner4", "topview", "behindGripper", "gripperPOV")
 ROTATED_CAMERAS = frozenset({"corner", "corner2", "corner3", "corner4"})
@@ -93,7 +91,14 @@ class FastRenderer:
         self.config = config
         _preload_triton()
         apply_fast_settings(model, config.size)
-        self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=config.size, width=config.size)
+        try:
+            self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=config.size, width=config.size)
+        except Exception as e:  # the GL backend is chosen when mujoco is imported, from MUJOCO_GL
+            raise RuntimeError(
+                f"cannot create an OpenGL context for rendering (MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}): {e}; "
+                "on a machine without a display set MUJOCO_GL=egl before mujoco is imported "
+                "(the clipmotion command line does)"
+            ) from e
         flags = self._renderer.scene.flags
         for flag in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX"):
             flags[getattr(mujoco.mjtRndFlag, flag)] = 0

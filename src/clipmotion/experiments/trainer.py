@@ -218,7 +218,6 @@ class Trainer:
         """``reward_model``: the one built from ``config`` already (:meth:`create` has), else built here."""
         self.config = cfg = config
         self.run = run
-        torch.set_num_threads(cfg.torch_threads)
         self.task = load_task(cfg.task)
         self.reward_model = reward_model or build_reward(cfg.reward, self.task, cfg.reward_options)
         needs_frames = bool(self.reward_model.needs_frames)
@@ -342,6 +341,7 @@ class Trainer:
     def train(self, progress: bool = False, callback: Callback | None = None) -> list[dict[str, Any]]:
         """Run until ``config.steps`` samples; returns the metrics rows."""
         cfg = self.config
+        torch.set_num_threads(cfg.torch_threads)  # the learner's; set here, at the run's entry, not on construction
         bar = None
         if progress:
             from tqdm import tqdm

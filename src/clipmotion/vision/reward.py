@@ -30,6 +30,8 @@ rewards, and equals the fine-tuned classifier's goal probability. See the README
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +41,20 @@ from clipmotion.envs import RenderConfig
 from clipmotion.rewards import NO_LABEL, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import ImageClassifier, load_model
+
+
+@contextmanager
+def _torch_threads(threads: int | None) -> Iterator[None]:
+    """Compute with ``threads`` torch threads (``None``: as set), then restore the process's count."""
+    if threads is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def _device(device: str) -> str:
@@ -55,8 +71,8 @@ class _ImageReward:
                  threads: int | None = None) -> None:
         if model is None:
             raise ValueError(f"the {self.name!r} reward needs a trained image model: model=CKPT (--model CKPT)")
-        if threads is not None:
-            torch.set_num_threads(threads)
+        self.threads = threads
+        """torch threads while the model scores a batch (``None``: the process's setting)."""
         self.task = task
         self.classifier: ImageClassifier = load_model(model, task=task, kind=self.kind, device=_device(device))
         self.batch_size = batch_size
@@ -72,6 +88,12 @@ class _ImageReward:
         c = self.classifier.card
         return (f"{self.name}: {self.model_path} ({c.model.arch} @ {c.model.image_size} px, "
                 f"{c.render.size} px '{c.render.camera}' frames; {c.pretrained.describe()})")
+
+    def _similarities(self, batch: Transitions, *which: str) -> np.ndarray:
+        """The classifier's similarities for the frames ``which`` of the batch."""
+        frames = self._frames(batch, *which)
+        with _torch_threads(self.threads):
+            return self.classifier.similarities(*frames, batch_size=self.batch_size)
 
     def _frames(self, batch: Transitions, *which: str) -> list[np.ndarray]:
         out = []
@@ -93,7 +115,7 @@ class MotionImageReward(_ImageReward):
 
     def similarities(self, batch: Transitions) -> np.ndarray:
         """``(B, n+1)`` cosine similarities of each pair to the class texts."""
-        return self.classifier.similarities(*self._frames(batch, "frames", "next_frames"), batch_size=self.batch_size)
+        return self._similarities(batch, "frames", "next_frames")
 
     def labels(self, batch: Transitions) -> np.ndarray:
         return self.similarities(batch).argmax(1).astype(np.int64)
@@ -116,7 +138,7 @@ class ZSRMReward(_ImageReward):
 
     def similarities(self, batch: Transitions) -> np.ndarray:
         """``(B, 2)`` cosine similarities of ``o'`` to (not-goal text, goal text)."""
-        return self.classifier.similarities(*self._frames(batch, "next_frames"), batch_size=self.batch_size)
+        return self._similarities(batch, "next_frames")
 
     def goal(self, batch: Transitions) -> np.ndarray:
         """``(B,)`` bool: the classifier says the goal holds in ``o'``."""
