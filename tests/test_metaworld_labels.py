@@ -21,7 +21,7 @@ def test_expert_visits_every_motion_in_sequence_order(task):
     spec = load_task(task)
     runs = episodes(task, "expert")
     # push-back's scripted expert succeeds only ~35-40% of the time within 100 steps
-    # (DESIGN.md); its failed grasps restart with a new reach, so only successful
+    # (docs/DESIGN.md); its failed grasps restart with a new reach, so only successful
     # episodes are held to the full sequence.
     successful = [r for r in runs if r.episode.success.any()]
     assert len(successful) >= (2 if task == "push-back-v3" else EPISODES)
