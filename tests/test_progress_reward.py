@@ -1,0 +1,180 @@
+"""motion-progress: loops cannot pay, farming loops earn nothing, the expert still earns most.
+
+The farming probes are scripted policies that repeat one motion: hook the drawer handle
+and back off (drawer-open), reach for the plate and retreat (plate-slide-side) — what the
+failing ``motion-state`` agents of ``results/grid-100k`` did. They document the flaw of the
+paper's reward (a positive return per loop) and check that the variant pays nothing for it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clipmotion.data.policies import ExpertPolicy
+from clipmotion.envs import MotionReward, make_env
+from clipmotion.envs.wrappers import StageObservation
+from clipmotion.rewards import ProgressReward, StageTracker, Transitions, make_reward
+from clipmotion.tasks import PAPER_TASKS, load_task
+
+PERIOD = 20
+"""Steps of one probe loop: half towards the object, half away."""
+
+
+def _toward(hand: np.ndarray, target: np.ndarray) -> np.ndarray:
+    return np.clip(np.r_[10.0 * (target - hand), -1.0], -1.0, 1.0).astype(np.float32)
+
+
+def hook_and_back_off(obs: np.ndarray, t: int) -> np.ndarray:
+    """drawer-open: down onto the handle, then 10 cm up and back down, forever; never pulls."""
+    hand, handle = obs[:3], obs[4:7]
+    on = handle + np.array([0.0, 0.0, -0.02])
+    if t < 30:
+        return _toward(hand, handle + np.array([0.0, 0.0, 0.05]) if t < 15 else on)
+    return _toward(hand, handle + np.array([0.0, 0.0, 0.10]) if t % PERIOD < PERIOD // 2 else on)
+
+
+def reach_and_retreat(obs: np.ndarray, t: int) -> np.ndarray:
+    """plate-slide-side: to the plate's rim and 14 cm back, forever; never slides it."""
+    hand, rim = obs[:3], obs[4:7] + np.array([0.07, 0.0, -0.005])
+    return _toward(hand, rim + np.array([0.12, 0.0, 0.08]) if t % PERIOD < PERIOD // 2 else rim)
+
+
+def episode(task_name: str, policy, seed: int = 0, steps: int = 100) -> np.ndarray:
+    """``(T+1, 39 + n + 1)`` stage-augmented states of one episode."""
+    env = StageObservation(make_env(task_name, episode_steps=steps, seed=seed))
+    obs, _ = env.reset(seed=seed)
+    states, done, t = [obs], False, 0
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy(obs[:39], t))
+        states.append(obs)
+        done, t = terminated or truncated, t + 1
+    env.close()
+    return np.asarray(states)
+
+
+def returns(task_name: str, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    task = load_task(task_name)
+    raw = states[:, : task.obs_dim]
+    paper = make_reward("motion-state", task).rewards(Transitions(raw[:-1], raw[1:]))
+    progress = make_reward("motion-progress", task).rewards(Transitions(states[:-1], states[1:]))
+    return paper, progress
+
+
+@pytest.mark.parametrize(("task_name", "probe"), [("drawer-open-v3", hook_and_back_off),
+                                                  ("plate-slide-side-v3", reach_and_retreat)])  # fmt: skip
+def test_farming_loops_pay_under_motion_state_and_not_under_motion_progress(task_name: str, probe) -> None:
+    states = episode(task_name, probe)
+    paper, progress = returns(task_name, states)
+    loops = [slice(start, start + PERIOD) for start in (40, 60, 80)]  # after the first approach
+    per_loop_paper = [float(paper[s].sum()) for s in loops]
+    per_loop_progress = [float(progress[s].sum()) for s in loops]
+    assert min(per_loop_paper) >= 2.0, per_loop_paper  # the flaw: every loop pays the same again
+    # the variant: a loop pays the potential difference between its ends, which return (almost) to
+    # the same state: nothing, up to the few millimetres by which the scripted hand misses its mark
+    assert max(per_loop_progress) <= 0.01, per_loop_progress
+    # the stage tracker saw the probe's motion once and never advanced past it
+    tracker = StageTracker(load_task(task_name))
+    assert tracker.split(states[-1])[1] == tracker.split(states[40])[1] < load_task(task_name).n
+
+    expert = ExpertPolicy(load_task(task_name))
+    expert_paper, expert_progress = returns(task_name, episode(task_name, lambda o, t: expert.act(o)))
+    assert expert_paper.sum() > paper.sum()  # the loop is a trap, not the optimum, under both rewards
+    assert expert_progress.sum() > progress.sum() + 5.0
+
+
+def random_scene_states(task_name: str, rng: np.random.Generator, length: int) -> np.ndarray:
+    """Random raw states around the task's workspace (the goal's slice included)."""
+    task = load_task(task_name)
+    base = rng.uniform(-0.3, 0.3, (length, task.obs_dim)) + np.r_[0.0, 0.6, 0.2, np.zeros(task.obs_dim - 3)]
+    base[:, 3] = rng.uniform(0, 1, length)  # openness
+    return base
+
+
+@pytest.mark.parametrize("task_name", PAPER_TASKS)
+def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str) -> None:
+    task = load_task(task_name)
+    rng = np.random.default_rng(7)
+    exact, discounted = ProgressReward(task), ProgressReward(task, discount=0.99)
+    tracker = exact.tracker
+    for _ in range(50):
+        length = int(rng.integers(2, 12))
+        raw = random_scene_states(task_name, rng, length)
+        raw = np.concatenate([raw, raw[:1]])  # ends where it began
+        stage = int(rng.integers(0, task.n + 1))  # the same stage at both ends: constant in between
+        states = tracker.augment(raw, np.full(len(raw), stage))
+        loop = Transitions(states[:-1], states[1:])
+        stay = Transitions(np.repeat(states[:1], length, 0), np.repeat(states[:1], length, 0))
+        goal_steps = task.goal.holds(task.scene(raw[1:]))
+        shaping = exact.rewards(loop).astype(np.float64) - exact.goal_reward * goal_steps
+        assert abs(shaping.sum()) < 1e-5  # γ = 1: the shaping part telescopes to exactly 0
+        if not goal_steps.any():
+            assert exact.rewards(loop).sum() <= exact.rewards(stay).sum() + 1e-5
+        shaping_d = discounted.rewards(loop).astype(np.float64) - discounted.goal_reward * goal_steps
+        assert shaping_d.sum() <= 1e-5  # γ < 1: Φ ≥ 0, so a loop's shaping sums to ≤ 0
+
+
+def test_stage_is_the_running_maximum_of_the_labels_and_motion_reward_matches_the_batch() -> None:
+    task = load_task("drawer-open-v3")
+    model = make_reward("motion-progress", task)
+    expert = ExpertPolicy(task)
+    env = MotionReward(make_env(task, episode_steps=100, seed=3), reward=model)
+    assert env.observation_space.shape == (task.obs_dim + task.n + 1,)
+    obs, info = env.reset(seed=3)
+    states, rewards, labels, stages = [obs], [], [], [info["stage"]]
+    done = False
+    while not done:
+        obs, r, terminated, truncated, info = env.step(expert.act(obs[: task.obs_dim]))
+        states.append(obs)
+        rewards.append(r)
+        labels.append(info["motion"])
+        stages.append(info["stage"])
+        done = terminated or truncated
+    states = np.asarray(states)
+    assert env.observation_space.contains(states[-1])
+    np.testing.assert_array_equal(stages, model.tracker.stages(labels))
+    np.testing.assert_array_equal(np.argmax(states[:, task.obs_dim :], 1), stages)
+    assert stages[-1] == task.n  # the expert reaches the goal stage
+    batch = model.rewards(Transitions(states[:-1], states[1:]))
+    np.testing.assert_allclose(rewards, batch, rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(model.labels(Transitions(states[:-1], states[1:])), labels)
+
+
+def test_options_are_validated_and_observations_must_carry_the_stage() -> None:
+    task = load_task("drawer-open-v3")
+    with pytest.raises(ValueError, match="scale"):
+        ProgressReward(task, scale=0)
+    with pytest.raises(ValueError, match="discount"):
+        ProgressReward(task, discount=1.5)
+    model = ProgressReward(task)
+    raw = np.zeros((2, task.obs_dim))
+    with pytest.raises(ValueError, match=r"44 values \(39 state \+ 5 stage\)"):
+        model.rewards(Transitions(raw, raw))
+
+
+def test_training_stores_the_stage_and_evaluate_resume_and_relabel_agree(tmp_path) -> None:
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.trainer import TrainConfig, Trainer, evaluate_checkpoint
+
+    cfg = TrainConfig(
+        task="drawer-open-v3", reward="motion-progress", steps=300, episode_steps=50, updates_per_episode=4,
+        warmup_samples=100, batch_size=32, eval_every=150, eval_episodes=1, eval_horizon=60, eval_early_steps=30,
+        agent=DDPGConfig(hidden_dim=32, feature_dim=16, std_decay_samples=300, n_step=3),
+    )  # fmt: skip
+    trainer = Trainer.create(cfg, tmp_path / "run")
+    rows = trainer.train()
+    trainer.close()
+    task = load_task("drawer-open-v3")
+    buf = trainer.buffer
+    assert buf.obs_dim == task.obs_dim + task.n + 1
+    stages = np.argmax(buf.obs[: len(buf), task.obs_dim :], 1)
+    assert stages[0] == 0 and (buf.obs[: len(buf), task.obs_dim :].sum(1) == 1).all()
+    stored = buf.reward[: len(buf)].copy()
+    buf.relabel(make_reward("motion-progress", task))  # the column is a function of the stored transitions
+    np.testing.assert_array_equal(buf.reward[: len(buf)], stored)
+    again = evaluate_checkpoint(tmp_path / "run")
+    assert again["success_rate"] == rows[-1]["success_rate"] and again["motion_return"] == rows[-1]["motion_return"]
+    resumed = Trainer.resume(tmp_path / "run", steps=400)
+    assert resumed.agent.obs_dim == task.obs_dim + task.n + 1
+    assert resumed.train()[-1]["samples"] == 400
+    resumed.close()
