@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from clipmotion.data.collect import BACKENDS, DEFAULT_CAMERA, DEFAULT_IMAGE_SIZE, CollectConfig, CollectionIncomplete
+from clipmotion.data.collect import BACKENDS, DEFAULT_IMAGE_SIZE, CollectConfig, CollectionIncomplete
 from clipmotion.data.policies import NoiseConfig, PolicyMix
-from clipmotion.envs import CAMERAS
+from clipmotion.envs import CAMERAS, DEFAULT_CAMERA, PAPER_EPISODE_STEPS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--image-size", type=int, default=DEFAULT_IMAGE_SIZE,
                    help="square image side (default: %(default)s)")
     p.add_argument("--camera", choices=CAMERAS, default=DEFAULT_CAMERA, help="camera (default: %(default)s)")
-    p.add_argument("--episode-steps", type=int, default=100, help="steps per episode (default: %(default)s)")
+    p.add_argument("--episode-steps", type=int, default=PAPER_EPISODE_STEPS,
+                   help="steps per episode (default: %(default)s)")
     p.add_argument("--episodes-per-shard", type=int, default=10, help="episodes per HDF5 shard (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1, help="parallel workers, one env each (>1 needs --backend ray)")

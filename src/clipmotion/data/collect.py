@@ -57,15 +57,13 @@ from clipmotion.data.policies import (
     policy_loaders,
 )
 from clipmotion.data.rollout import rollout
-from clipmotion.envs import CAMERAS, RenderConfig, make_env
+from clipmotion.envs import CAMERAS, DEFAULT_CAMERA, PAPER_EPISODE_STEPS, RenderConfig, make_env
 from clipmotion.rewards import LABELLER_VERSION, MotionLabeller
 from clipmotion.tasks import TaskSpec, load_task
 
 BACKENDS = ("inprocess", "ray")
 DEFAULT_IMAGE_SIZE = 64
 """Default image side: CPU-friendly to render (~5-10 ms) and to train the CLIP model on."""
-DEFAULT_CAMERA = "corner2"
-"""Default camera: the whole table, the arm and the objects in view for all six tasks."""
 
 
 @dataclass(frozen=True)
@@ -86,7 +84,7 @@ class CollectConfig:
     """Gaussian noise std of the noisy expert."""
     noise_random_prob: float = NoiseConfig.random_prob
     """Probability of a uniformly random action in a noisy-expert step."""
-    episode_steps: int = 100
+    episode_steps: int = PAPER_EPISODE_STEPS
     """Steps per episode (the paper's 100)."""
     episodes_per_shard: int = 10
     """Episodes per HDF5 shard: the most an interrupted worker loses."""

@@ -13,7 +13,7 @@ import numpy as np
 
 from clipmotion.data.policies import POLICIES, make_policy
 from clipmotion.data.rollout import Episode, rollout
-from clipmotion.envs import make_env
+from clipmotion.envs import PAPER_EPISODE_STEPS, make_env
 from clipmotion.rewards import MotionLabeller
 from clipmotion.tasks import TaskSpec
 
@@ -40,7 +40,7 @@ policy, so episode ``i`` of a run from ``seed`` is the episode of a run from ``s
 
 
 def label_episodes(
-    task: TaskSpec, policy: str, episodes: int, seed: int, episode_steps: int = 100
+    task: TaskSpec, policy: str, episodes: int, seed: int, episode_steps: int = PAPER_EPISODE_STEPS
 ) -> list[LabelledEpisode]:
     """Run ``episodes`` episodes of ``policy`` with seeds ``seed, seed + 1, ...`` and label them.
 

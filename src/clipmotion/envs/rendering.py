@@ -22,6 +22,8 @@ import numpy as np
 
 CAMERAS = ("corner", "corner2", "corner3", "corner4", "topview", "behindGripper", "gripperPOV")
 ROTATED_CAMERAS = frozenset({"corner", "corner2", "corner3", "corner4"})
+DEFAULT_CAMERA = "corner2"
+"""Default camera: the whole table, the arm and the objects in view for all six paper tasks."""
 """Cameras whose raw image is rotated by 180 degrees."""
 
 
@@ -31,7 +33,7 @@ class RenderConfig:
 
     size: int = 128
     """Square image side in pixels (CPU-friendly default)."""
-    camera: str = "corner2"
+    camera: str = DEFAULT_CAMERA
     """A Metaworld camera name, one of :data:`CAMERAS`."""
 
     def __post_init__(self) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from clipmotion.data import make_policy, resolve_policy_name
-from clipmotion.envs import FastRenderer, RenderConfig, make_env
+from clipmotion.envs import DEFAULT_CAMERA, PAPER_EPISODE_STEPS, FastRenderer, RenderConfig, make_env
 from clipmotion.rewards import MotionLabeller, RewardModel, Transitions
 from clipmotion.tasks import TaskSpec
 
@@ -42,8 +42,8 @@ def record(
     policy: str,
     seed: int = 0,
     size: int = 256,
-    camera: str = "corner2",
-    episode_steps: int = 100,
+    camera: str = DEFAULT_CAMERA,
+    episode_steps: int = PAPER_EPISODE_STEPS,
     image_model: RewardModel | None = None,
 ) -> AnnotatedEpisode:
     """Run one episode, rendering display frames (and the image model's own frames)."""

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from clipmotion.agents import DDPGAgent, DDPGConfig
-from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, RenderConfig
+from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, PAPER_EPISODE_STEPS, RenderConfig
 from clipmotion.experiments.evaluation import Evaluator
 from clipmotion.experiments.replay import ReplayBuffer
 from clipmotion.experiments.rewards import build_reward, observes_stage
@@ -57,7 +57,7 @@ class TrainConfig:
     """Environment samples to collect."""
     seed: int = 0
     """Seeds networks, workers, envs and replay sampling."""
-    episode_steps: int = 100
+    episode_steps: int = PAPER_EPISODE_STEPS
     """Steps per training episode (the paper: 100 instead of Metaworld's 500)."""
     updates_per_episode: int = 25
     """Gradient updates after each collected episode (once the warm-up is over)."""
