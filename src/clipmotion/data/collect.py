@@ -15,7 +15,7 @@ removed on the next run).
 
 Episodes are reproducible from their seed alone: Metaworld picks a reset's goal/object
 variation with the env's own generator *before* the reset (its ``reset(seed=)`` is
-ignored), so each episode reseeds the env (``env.unwrapped.seed``) first. The set of 50
+ignored), so each episode reseeds the env (``env.sim.seed``) first. The set of 50
 variations is fixed by the env seed, ``seed`` of the config, shared by all workers.
 """
 
@@ -176,7 +176,7 @@ class ShardCollector:
         seed = episode_seed(self.config.seed, index)
         name = self.mix.policy_for(index)
         policy = self._policy(name, np.random.default_rng(np.random.SeedSequence([self.config.seed, index, 1])))
-        self.env.unwrapped.seed(seed)  # Metaworld picks the reset's variation with this generator
+        self.env.sim.seed(seed)  # Metaworld picks the reset's variation with this generator
         ep = rollout(self.env, policy, seed=None, render=True)
         assert ep.frames is not None
         labels = self.labeller.labels(ep.obs, ep.next_obs)
@@ -389,9 +389,9 @@ def _collect_ray(
     from ray.exceptions import RayActorError, RayTaskError
 
     gl = os.environ.get("MUJOCO_GL", "egl")
-    if not ray.is_initialized():
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": {"MUJOCO_GL": gl}})
+    if not ray.is_initialized():  # $RAY_ADDRESS (clipmotion collect --ray-address): an existing cluster, no num_cpus
+        local = {} if os.environ.get("RAY_ADDRESS") else {"num_cpus": workers, "include_dashboard": False}
+        ray.init(**local, log_to_driver=False, runtime_env={"env_vars": {"MUJOCO_GL": gl}})
     remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"MUJOCO_GL": gl}})(collector_cls)
     loaders = policy_loaders()  # pickled by reference: the actor imports the modules that define them
     queue = list(todo)

@@ -49,19 +49,49 @@ class MetaworldEnv(gym.Wrapper):
         self.observation_space = gym.spaces.Box(low, high, dtype=raw.dtype)
         self.render_config = render
         self._renderer: FastRenderer | None = None
+        self._clipmotion_spec: gym.envs.registration.EnvSpec | None = None
 
     @property
     def render_mode(self) -> str | None:  # type: ignore[override]
         return "rgb_array" if self.render_config else None
 
     @property
-    def spec(self) -> None:  # type: ignore[override]
-        """None: this env is made by :func:`make_env`, not by ``gym.make`` from a spec."""
-        return None
+    def spec(self) -> gym.envs.registration.EnvSpec | None:  # type: ignore[override]
+        """The ``clipmotion/<task>`` spec when ``gym.make`` made this env, else None
+        (:func:`make_env` builds it directly; Metaworld's own MT1 spec would mislead)."""
+        return self._clipmotion_spec
+
+    @spec.setter
+    def spec(self, value: gym.envs.registration.EnvSpec | None) -> None:
+        self._clipmotion_spec = value
+
+    @property
+    def unwrapped(self) -> MetaworldEnv:  # type: ignore[override]
+        """This env: the base of every wrapper stack built on it.
+
+        Not Metaworld's env, whose ``compute_reward`` makes Stable-Baselines3's
+        ``check_env`` take the env for a GoalEnv (and demand a Dict observation space);
+        the Metaworld ``SawyerXYZEnv`` is :attr:`sim` (also :attr:`metaworld_env`).
+        """
+        return self
+
+    @property
+    def _np_random(self) -> np.random.Generator | None:  # type: ignore[override]
+        """The simulator's generator (gymnasium's checker reads ``env.unwrapped._np_random``)."""
+        return self.sim._np_random
+
+    @_np_random.setter
+    def _np_random(self, value: np.random.Generator | None) -> None:
+        self.sim._np_random = value
 
     @property
     def sim(self) -> Any:
         """The Metaworld ``SawyerXYZEnv`` underneath (model, data, ``tcp_center``)."""
+        return self.env.unwrapped
+
+    @property
+    def metaworld_env(self) -> Any:
+        """The Metaworld ``SawyerXYZEnv`` underneath; the same as :attr:`sim`."""
         return self.env.unwrapped
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
