@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from clipmotion.data.collect import BACKENDS, DEFAULT_IMAGE_SIZE, CollectConfig, CollectionIncomplete
@@ -37,6 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1, help="parallel workers, one env each (>1 needs --backend ray)")
     p.add_argument("--backend", choices=BACKENDS, default="inprocess",
                    help="inprocess (embedded, default) or ray (one actor per worker)")
+    p.add_argument("--ray-address", help="--backend ray on an existing Ray cluster (HOST:PORT or auto; default: "
+                   "$RAY_ADDRESS); --out must be on a filesystem every node mounts at the same path")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -56,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
         episodes_per_shard=args.episodes_per_shard,
         seed=args.seed,
     )
+    if args.ray_address:
+        os.environ["RAY_ADDRESS"] = args.ray_address  # read by ray.init in the Ray backend
     try:
         r = collect(config, args.out, workers=args.workers, backend=args.backend, progress=not args.no_progress)
     except CollectionIncomplete as e:

@@ -31,7 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--models", help="image models: DIR/<task>/motion-image.safetensors and DIR/<task>/zsrm.safetensors")
     p.add_argument("--backend", choices=("inprocess", "ray"), default="inprocess")
     p.add_argument("--cpus-per-trial", type=float, default=1.0)
-    p.add_argument("--ray-num-cpus", type=int, default=2)
+    p.add_argument("--ray-num-cpus", type=int, default=2, help="CPUs of the local Ray the grid starts")
+    p.add_argument("--ray-address", help="run on an existing Ray cluster (HOST:PORT or auto; default: $RAY_ADDRESS); "
+                   "--out must then be on a filesystem every node mounts at the same path")  # fmt: skip
     p.add_argument("--train", default="{}", help='further TrainConfig fields as JSON, e.g. \'{"eval_episodes": 5}\'')
     p.set_defaults(func=run)
 
@@ -53,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
         cpus_per_trial=args.cpus_per_trial,
         ray_num_cpus=args.ray_num_cpus,
+        ray_address=args.ray_address,
         train=train,
     )
     result = run_grid(config, args.out)

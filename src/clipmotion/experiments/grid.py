@@ -8,7 +8,11 @@ Layout of a grid folder ``OUT``::
       tune/                              Ray Tune's experiment state (--backend ray only)
 
 The embedded backend runs the trials one after another in this process; ``--backend
-ray`` runs them as Ray Tune trials with per-trial resources. Either way a trial whose
+ray`` runs them as Ray Tune trials with per-trial resources, on a local Ray or, with
+``--ray-address`` (or ``$RAY_ADDRESS``), on an existing cluster. Tune's ``storage_path`` is
+``OUT/tune`` and each trial writes its run folder under ``OUT/runs``, so on a cluster
+``OUT`` must be on a filesystem every node mounts at the same path (a trial on a node that
+cannot see it fails with that message). Either way a trial whose
 ``metrics.csv`` already reaches the grid's sample budget is *finished* and never rerun, a
 trial with a checkpoint resumes from it, and a trial whose folder holds metrics but no
 checkpoint (e.g. committed results whose checkpoints were left out of git) restarts
@@ -23,6 +27,7 @@ them all before training and lists the trials it cannot run and why.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -64,7 +69,10 @@ class GridConfig:
     cpus_per_trial: float = 1.0
     """Ray resources per trial (``--backend ray``)."""
     ray_num_cpus: int = 2
-    """``num_cpus`` of the local Ray started by the grid."""
+    """``num_cpus`` of the local Ray started by the grid (not used with ``ray_address``)."""
+    ray_address: str | None = None
+    """An existing Ray cluster to run on (``HOST:PORT`` or ``auto``); default: ``$RAY_ADDRESS``,
+    else a local Ray started for the grid. Every node must see the grid folder at the same path."""
     train: dict[str, Any] = field(default_factory=dict)
     """Further :class:`~clipmotion.experiments.trainer.TrainConfig` fields for every trial."""
 
@@ -194,7 +202,15 @@ def _tune_trainable(params: dict[str, Any]) -> None:
         tune.report({k: v for k, v in row.items() if isinstance(v, (int, float))})
 
     trial = params["trial"]
-    _train_one(trial["train"], trial["run"], report)
+    run = Path(trial["run"])
+    if not run.parents[2].is_dir():  # <out>/runs, made by the driver before any trial starts
+        import socket
+
+        raise RuntimeError(
+            f"grid folder {run.parents[3]} is not visible on node {socket.gethostname()}: on a Ray cluster, "
+            "--out must be on a filesystem every node mounts at the same path"
+        )
+    _train_one(trial["train"], str(run), report)
 
 
 @dataclass
@@ -241,7 +257,12 @@ def _run_tune(config: GridConfig, out: Path, todo: list[Trial], options: Callabl
     import ray
     from ray import tune
 
-    ray.init(num_cpus=config.ray_num_cpus, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    (out / "runs").mkdir(parents=True, exist_ok=True)  # what each trial checks it can see
+    address = config.ray_address or os.environ.get("RAY_ADDRESS")
+    if address:  # an existing cluster brings its own resources: num_cpus must not be passed
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    else:
+        ray.init(num_cpus=config.ray_num_cpus, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
     try:
         trainable = tune.with_resources(_tune_trainable, {"cpu": config.cpus_per_trial})
         storage = (out / "tune").resolve()
