@@ -178,3 +178,18 @@ def test_training_stores_the_stage_and_evaluate_resume_and_relabel_agree(tmp_pat
     assert resumed.agent.obs_dim == task.obs_dim + task.n + 1
     assert resumed.train()[-1]["samples"] == 400
     resumed.close()
+    # the trained agent as a policy (label --policy RUN_DIR, collect, render-episode) tracks the stage itself
+    from clipmotion.data import make_policy
+    from clipmotion.data.rollout import rollout
+
+    policy = make_policy(f"agent:{tmp_path / 'run'}", task, np.random.default_rng(0))
+    raw_env = make_env(task, episode_steps=40, seed=5)
+    staged_env = StageObservation(make_env(task, episode_steps=40, seed=5))
+    for seed in (5, 6):  # two episodes: the stage must start from 0 again in the second
+        ep = rollout(raw_env, policy, seed=seed)
+        obs, _ = staged_env.reset(seed=seed)
+        expected = []
+        for _ in range(40):
+            expected.append(resumed.agent.act(obs, 0, eval_mode=True))
+            obs, *_ = staged_env.step(expected[-1])
+        np.testing.assert_allclose(ep.actions, np.clip(expected, -1, 1), atol=1e-6)

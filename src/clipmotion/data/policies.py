@@ -24,11 +24,22 @@ from clipmotion.tasks import TaskSpec
 
 
 class Policy(Protocol):
+    """Acts on raw states. A policy with memory of the episode (an agent that observes the
+    task's stage) also defines ``reset()``, which episode loops call before each episode
+    (:func:`start_episode`)."""
+
     name: str
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """``(39,)`` observation -> ``(4,)`` float32 action in [-1, 1]."""
         ...
+
+
+def start_episode(policy: Policy) -> None:
+    """Tell a policy that a new episode begins (a no-op for memoryless policies)."""
+    reset = getattr(policy, "reset", None)
+    if reset is not None:
+        reset()
 
 
 class ExpertPolicy:

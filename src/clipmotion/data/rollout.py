@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clipmotion.data.policies import Policy
+from clipmotion.data.policies import Policy, start_episode
 from clipmotion.envs import MetaworldEnv
 
 
@@ -43,6 +43,7 @@ class Episode:
 def rollout(env: MetaworldEnv, policy: Policy, seed: int | None = None, render: bool = False) -> Episode:
     """Run ``policy`` from ``env.reset(seed=seed)`` until the episode truncates or ends."""
     obs, _ = env.reset(seed=seed)
+    start_episode(policy)
     observations, actions, rewards, success = [obs], [], [], []
     frames = [env.render()] if render else None
     done = False

@@ -15,7 +15,9 @@ import numpy as np
 from clipmotion.agents import DDPGAgent
 from clipmotion.data.policies import AGENT_PREFIX, register_policy_loader
 from clipmotion.envs import ACTION_DIM
+from clipmotion.experiments.rewards import observes_stage
 from clipmotion.experiments.run_dir import RunDir, load_checkpoint
+from clipmotion.rewards import StageTracker
 from clipmotion.tasks import TaskSpec, load_task
 
 
@@ -46,7 +48,11 @@ class AgentPolicy:
         if load_task(config.task).name != task.name:
             raise ValueError(f"agent run {self.run_dir} was trained on {config.task}, not on {task.name}")
         agent_state, _ = load_checkpoint(self.checkpoint)
-        self._agent = DDPGAgent(task.obs_dim, ACTION_DIM, config.agent, seed=config.seed, actor_only=True)
+        # an agent trained on a stage-tracking reward (motion-progress) observes the stage too
+        self._tracker = StageTracker(task) if observes_stage(config.reward, task, config.reward_options) else None
+        self._obs: np.ndarray | None = None  # the last (augmented) observation of this episode
+        obs_dim = self._tracker.obs_dim if self._tracker else task.obs_dim
+        self._agent = DDPGAgent(obs_dim, ACTION_DIM, config.agent, seed=config.seed, actor_only=True)
         self._agent.load_actor_state(
             {
                 **{f"encoder.{k}": v for k, v in agent_state["encoder"].items()},
@@ -54,7 +60,15 @@ class AgentPolicy:
             }
         )
 
+    def reset(self) -> None:
+        """A new episode: the stage starts at 0 again."""
+        self._obs = None
+
     def act(self, obs: np.ndarray) -> np.ndarray:
+        if self._tracker is not None:
+            first = self._obs is None
+            self._obs = self._tracker.reset(obs) if first else self._tracker.step(self._obs, obs)
+            obs = self._obs
         action = self._agent.act(obs, 0, True)
         return np.clip(np.asarray(action, dtype=np.float32).reshape(ACTION_DIM), -1.0, 1.0)
 

@@ -9,8 +9,6 @@ its ffmpeg plugin), atomically: a temporary file renamed into place when complet
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +16,9 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from clipmotion.data import make_policy, resolve_policy_name
+from clipmotion.data.policies import start_episode
 from clipmotion.envs import DEFAULT_CAMERA, PAPER_EPISODE_STEPS, FastRenderer, RenderConfig, make_env
+from clipmotion.files import atomic_path
 from clipmotion.rewards import MotionLabeller, RewardModel, Transitions
 from clipmotion.tasks import TaskSpec
 
@@ -55,6 +55,7 @@ def record(
         model_renderer = FastRenderer(env.sim.model, config)
     try:
         obs, _ = env.reset(seed=seed)
+        start_episode(actor)
         observations, frames, success = [obs], [env.render()], []
         model_frames = [model_renderer.render(env.sim.data)] if model_renderer else []
         done = False
@@ -126,9 +127,7 @@ def write_video(images: list[Image.Image], out: str | Path, fps: int = 10) -> Pa
     if out.suffix.lower() not in FORMATS:
         raise ValueError(f"{out}: unknown video format {out.suffix!r}; allowed: {', '.join(FORMATS)}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=out.suffix)
-    os.close(fd)
-    try:
+    with atomic_path(out, suffix=out.suffix) as tmp:  # PIL and imageio pick the format by the suffix
         if out.suffix.lower() == ".gif":
             images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
         else:
@@ -140,9 +139,4 @@ def write_video(images: list[Image.Image], out: str | Path, fps: int = 10) -> Pa
                 iio.imwrite(tmp, video[:, :h, :w], fps=fps, plugin="pyav", codec="libx264")
             except (ImportError, ValueError, TypeError) as e:
                 raise ValueError(f"{out}: writing MP4 needs PyAV (pip install av); write a .gif instead ({e})") from e
-        os.chmod(tmp, 0o644)  # mkstemp makes it private
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return out
