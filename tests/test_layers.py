@@ -4,7 +4,8 @@ Every module under ``src/clipmotion`` is parsed (not imported), and every import
 counts, also those inside functions (lazy imports are still dependencies) and
 ``importlib.import_module("clipmotion...")`` with a literal name. The layers, lowest first,
 are the stages of the data flow (docs/DESIGN.md); the top-level ``clipmotion/__init__.py``
-belongs to no layer.
+belongs to no layer, nor do the helpers every layer may use (``clipmotion/errors.py``,
+``clipmotion/files.py``), which import nothing of the package.
 """
 
 from __future__ import annotations
@@ -91,6 +92,12 @@ def test_no_import_from_a_higher_layer(module: str) -> None:
         if layer(name) is not None and LAYERS.index(layer(name)) > LAYERS.index(own)
     ]
     assert not upward, "\n".join(upward)
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if layer(m) is None and m != "clipmotion"))
+def test_modules_outside_the_layers_import_nothing_of_the_package(module: str) -> None:
+    """``clipmotion.errors`` and ``clipmotion.files`` may be used by every layer, so they use none."""
+    assert [name for _, name in imports(module, MODULES[module])] == []
 
 
 def test_no_import_cycle() -> None:

@@ -43,7 +43,6 @@ from clipmotion.data.dataset import (
     sha256,
     shard_name,
     spec_text,
-    write_json_atomic,
     write_shard,
 )
 from clipmotion.data.policies import (
@@ -58,6 +57,7 @@ from clipmotion.data.policies import (
 )
 from clipmotion.data.rollout import rollout
 from clipmotion.envs import CAMERAS, DEFAULT_CAMERA, PAPER_EPISODE_STEPS, RenderConfig, make_env
+from clipmotion.files import atomic_write_json
 from clipmotion.rewards import LABELLER_VERSION, MotionLabeller
 from clipmotion.tasks import TaskSpec, load_task
 
@@ -327,7 +327,7 @@ def collect(
 
     def save() -> None:
         manifest["shards"] = sorted(entries.values(), key=lambda e: e["first_episode"])
-        write_json_atomic(out / MANIFEST, manifest)
+        atomic_write_json(out / MANIFEST, manifest)
 
     def finished(info: ShardInfo) -> None:
         entries[info.name] = info.to_json()

@@ -62,6 +62,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from clipmotion.files import atomic_path
 from clipmotion.tasks import TaskSpec, parse_spec
 
 FORMAT = "clipmotion-pairs/1"
@@ -162,10 +163,9 @@ def write_shard(path: str | Path, episodes: Sequence[EpisodeRecord], meta: dict[
     if len(sizes) != 1:
         raise ValueError(f"{path}: episodes have different frame shapes {sorted(sizes)}")
     (h, w, _c), = sizes
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     lengths = np.array([len(ep.actions) for ep in episodes], dtype=np.int64)
     frame_start = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]]).astype(np.int64)
-    try:
+    with atomic_path(path) as tmp:  # ".NAME.XXXX.tmp": what a rerun of the collection removes
         with h5py.File(tmp, "w", track_order=True) as f:
             f.attrs["format"] = FORMAT
             f.attrs["complete"] = False
@@ -191,17 +191,7 @@ def write_shard(path: str | Path, episodes: Sequence[EpisodeRecord], meta: dict[
             g.create_dataset("length", data=lengths, **kw)
             g.create_dataset("policy", data=[ep.policy for ep in episodes], dtype=h5py.string_dtype(), **kw)
             f.attrs["complete"] = True
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return ShardInfo(path.name, int(episodes[0].index), len(episodes), int(lengths.sum()), path.stat().st_size)
-
-
-def write_json_atomic(path: Path, doc: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
 
 
 # ---------------------------------------------------------------------------------------

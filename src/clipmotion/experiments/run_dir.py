@@ -36,6 +36,7 @@ from typing import Any, TypeVar
 import torch
 
 from clipmotion.errors import UserError
+from clipmotion.files import atomic_write, atomic_write_json
 
 CONFIG = "config.json"
 METRICS = "metrics.csv"
@@ -100,23 +101,6 @@ def read_metrics(path: str | Path, require: tuple[str, ...] = ()) -> list[dict[s
     return rows
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=1) + "\n").encode())
-
-
 def checkpoint_name(samples: int) -> str:
     return f"ckpt-{samples:09d}"
 
@@ -179,7 +163,7 @@ class RunDir:
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-        atomic_write_bytes(self.metrics_path, buf.getvalue().encode())
+        atomic_write(self.metrics_path, buf.getvalue().encode())
 
     def read_metrics(self) -> list[dict[str, str]]:
         return read_metrics(self.metrics_path)
@@ -207,7 +191,7 @@ class RunDir:
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
-        atomic_write_bytes(self.checkpoints / LATEST, final.name.encode())
+        atomic_write(self.checkpoints / LATEST, final.name.encode())
         for old in self.list_checkpoints()[:-keep_replay] if keep_replay > 0 else self.list_checkpoints():
             (old / REPLAY).unlink(missing_ok=True)
         return final

@@ -15,9 +15,6 @@ a crash mid-write leaves the previous checkpoint intact.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +25,7 @@ from safetensors import SafetensorError, safe_open
 from safetensors.torch import load_file, save_file
 
 from clipmotion.envs import RenderConfig
+from clipmotion.files import atomic_write
 from clipmotion.tasks import TaskSpec, known_tasks, load_task
 from clipmotion.vision.model import ImageCLIP, ModelConfig, PretrainedSource, quiet_open_clip, tokenizer
 from clipmotion.vision.texts import class_names, class_texts, targets
@@ -99,28 +97,13 @@ class ModelCard:
         return ModelCard(**{**self.__dict__, "training": training})
 
 
-def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """``write(tmp)`` then rename ``tmp`` over ``path`` (same folder, so the rename is atomic)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _state_dict(model: ImageCLIP) -> dict[str, torch.Tensor]:
     return {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
 
 
 def save_model(path: str | Path, model: ImageCLIP, card: ModelCard) -> None:
-    atomic_write(Path(path), lambda tmp: save_file(_state_dict(model), str(tmp), metadata={META_KEY: card.to_json()}))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda tmp: save_file(_state_dict(model), str(tmp), metadata={META_KEY: card.to_json()}))
 
 
 def read_card(path: str | Path) -> ModelCard:

@@ -27,11 +27,11 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
+from clipmotion.files import atomic_write
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import (
     ImageClassifier,
     ModelCard,
-    atomic_write,
     save_model,
 )
 from clipmotion.vision.metrics import scores
