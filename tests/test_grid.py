@@ -56,6 +56,7 @@ def _cli(out: Path, backend: str) -> list[str]:
     ]  # fmt: skip
 
 
+@pytest.mark.slow  # a subprocess killed and restored; `make test` runs it (no -m filter)
 @pytest.mark.parametrize("backend", ["inprocess", "ray"])
 def test_killed_grid_restores_without_repeating_a_finished_trial(tmp_path, backend):
     config = grid(backend=backend)

@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from clipmotion.experiments.run_dir import RunDir
 from clipmotion.experiments.trainer import Trainer
 from test_train_loop import rows_without_time, tiny_config
@@ -17,6 +19,7 @@ from test_train_loop import rows_without_time, tiny_config
 CFG = dict(steps=600, eval_every=100, updates_per_episode=20)
 
 
+@pytest.mark.slow  # a subprocess killed and resumed; `make test` runs it (no -m filter)
 def test_resume_after_sigkill_has_each_evaluation_exactly_once(tmp_path: Path) -> None:
     cfg = tiny_config(**CFG)
     run_dir = tmp_path / "killed"
