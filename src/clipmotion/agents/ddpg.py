@@ -163,31 +163,29 @@ class DDPGAgent:
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """``Σ_k mean (Q_k(s, a) − y)²`` with ``y`` from :meth:`td_target` (smoothing noise ``noise``).
 
-        Returns the loss, ``q`` ``(2, B)``, ``y`` ``(B,)`` and the features ``(B, F)`` of ``s``.
+        Returns the loss, ``q`` ``(2, B)``, ``y`` ``(B,)`` and the features ``(B, F)`` of ``s``. Means
+        run over the last (batch) axis, so networks with a leading seed axis
+        (:class:`~clipmotion.agents.batched.BatchedDDPG`) give ``(N,)`` losses, one per seed.
         """
         y = self._td_target(batch, noise)  # (B,)
         with self._autocast():
             feature = self.encoder(batch.obs)  # (B, F)
             q = self.critic(feature, batch.action)  # (2, B), fp32 head
-        loss = (q - y).pow(2).mean(dim=1).sum()
+        loss = (q - y).pow(2).mean(dim=-1).sum(dim=0)  # () or (N,)
         return loss, q, y, feature
 
     def actor_loss(self, feature: torch.Tensor) -> torch.Tensor:
-        """``−mean min(Q1, Q2)(s, π(s)) + λ · mean ‖π(s)‖²`` on *detached* features."""
+        """``−mean min(Q1, Q2)(s, π(s)) + λ · mean ‖π(s)‖²`` on *detached* features (``()`` or ``(N,)``)."""
         feature = feature.detach()
         with self._autocast():
             action = self.actor(feature)  # (B, A), fp32 head
             q = self.critic(feature, action).min(dim=0).values  # (B,)
-        return -q.mean() + self.config.action_l2 * action.pow(2).sum(dim=-1).mean()
+        return -q.mean(dim=-1) + self.config.action_l2 * action.pow(2).sum(dim=-1).mean(dim=-1)
 
     # ---------------------------------------------------------------- updates
     def update_critic(self, batch: Batch, step: int) -> tuple[dict[str, float], torch.Tensor]:
         """One Adam step of encoder + critics; returns metrics and the (pre-step) features."""
-        noise = self.target_noise(batch, step)
-        loss, q, y, feature = (self._critic_loss or self.critic_loss)(batch, noise)
-        self.critic_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        self.critic_opt.step()
+        loss, q, y, feature = self._critic_step(batch, step)
         metrics = {
             "critic_loss": loss.item(),
             "q1": q[0].mean().item(),
@@ -198,16 +196,29 @@ class DDPGAgent:
 
     def update_actor(self, feature: torch.Tensor) -> dict[str, float]:
         """One Adam step of the actor; only actor parameters receive gradients."""
+        return {"actor_loss": self._actor_step(feature).item()}
+
+    def _critic_step(self, batch: Batch, step: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The Adam step of :meth:`update_critic`; returns what :meth:`critic_loss` returned."""
+        noise = self.target_noise(batch, step)
+        loss, q, y, feature = (self._critic_loss or self.critic_loss)(batch, noise)
+        self.critic_opt.zero_grad(set_to_none=True)
+        loss.sum().backward()  # per-seed losses: each seed's parameters get its own gradient
+        self.critic_opt.step()
+        return loss, q, y, feature
+
+    def _actor_step(self, feature: torch.Tensor) -> torch.Tensor:
+        """The Adam step of :meth:`update_actor`; returns the loss (``()`` or ``(N,)``)."""
         self.critic.requires_grad_(False)  # only input gradients through Q (a compiled backward would do all)
         try:
             loss = (self._actor_loss or self.actor_loss)(feature)
-            grads = torch.autograd.grad(loss, self._actor_params)
+            grads = torch.autograd.grad(loss.sum(), self._actor_params)
         finally:
             self.critic.requires_grad_(True)
         for p, g in zip(self._actor_params, grads, strict=True):
             p.grad = g
         self.actor_opt.step()
-        return {"actor_loss": loss.item()}
+        return loss
 
     def update_target(self) -> None:
         soft_update(self._target_params, self._critic_params, self.config.tau)
