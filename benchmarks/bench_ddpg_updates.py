@@ -2,10 +2,13 @@
 
 Both: two critics, actor updated every step (TD3 ``policy_delay=1``), target-policy
 smoothing, Polyak targets, batch 256, hidden width 256, depth 2, sampling the batch from a
-filled replay buffer as part of each update. Timings alternate between the two, repeat
-``--repeats`` times, and report medians and the median ratio.
+filled replay buffer as part of each update. Our agent runs in each of ``--variants``
+(``fp32`` eager, ``bf16`` autocast, ``compiled``, ``bf16+compiled``; ``DDPGConfig.precision``
+and ``DDPGConfig.compile``). Timings alternate between all of them, repeat ``--repeats``
+times, and report medians and each variant's median ratio to SB3 (ratios per repeat).
+Compile time is paid in the warm-up and reported apart.
 
-    .venv/bin/python benchmarks/bench_ddpg_updates.py --threads 2 --repeats 5 --updates 200
+    .venv/bin/python benchmarks/bench_ddpg_updates.py --threads 1 --repeats 7 --updates 100
 
 ``--profile`` instead runs each implementation once under ``torch.profiler`` and prints
 where an update's CPU time goes, grouped (matmuls, activations, LayerNorm, optimiser,
@@ -16,9 +19,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -30,8 +35,16 @@ from clipmotion.experiments.replay import ReplayBuffer
 OBS_DIM, ACTION_DIM = 39, 4
 
 
-def ours(args: argparse.Namespace) -> Callable[[int], None]:
-    cfg = DDPGConfig(hidden_dim=args.hidden, actor_depth=args.depth, critic_depth=args.depth)
+VARIANTS = {
+    "fp32": {},
+    "bf16": {"precision": "bf16"},
+    "compiled": {"compile": True},
+    "bf16+compiled": {"precision": "bf16", "compile": True},
+}
+
+
+def ours(args: argparse.Namespace, variant: str = "fp32") -> Callable[[int], None]:
+    cfg = DDPGConfig(hidden_dim=args.hidden, actor_depth=args.depth, critic_depth=args.depth, **VARIANTS[variant])
     agent = DDPGAgent(OBS_DIM, ACTION_DIM, cfg, seed=0)
     buf = ReplayBuffer(args.buffer, OBS_DIM, ACTION_DIM)
     rng = np.random.default_rng(0)
@@ -48,7 +61,8 @@ def ours(args: argparse.Namespace) -> Callable[[int], None]:
 
     def run(k: int) -> None:
         for _ in range(k):
-            agent.update(buf.sample(args.batch, rng), 0)
+            metrics = agent.update(buf.sample(args.batch, rng), 0)
+        run.compile_s = metrics.get("compile_s")  # type: ignore[attr-defined]
 
     return run
 
@@ -115,40 +129,67 @@ def profile(runs: dict[str, Callable[[int], None]], updates: int) -> dict[str, d
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--threads", type=int, default=1)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--updates", type=int, default=200)
     p.add_argument("--batch", type=int, default=256)
     p.add_argument("--hidden", type=int, default=256)
     p.add_argument("--depth", type=int, default=2)
     p.add_argument("--buffer", type=int, default=20_000)
+    p.add_argument(
+        "--variants", default="fp32,bf16,compiled,bf16+compiled", help=f"ours, comma-separated: {', '.join(VARIANTS)}"
+    )
+    p.add_argument("--no-sb3", action="store_true", help="ours only (no ratios)")
     p.add_argument("--profile", action="store_true", help="print ms per update by op group instead")
+    p.add_argument("--json", help="also write the results here")
     args = p.parse_args()
+    variants = [v for v in args.variants.split(",") if v]
+    unknown = sorted(set(variants) - set(VARIANTS))
+    if unknown:
+        p.error(f"unknown variant(s) {unknown}; known: {', '.join(VARIANTS)}")
     torch.set_num_threads(args.threads)
-    runs = {"clipmotion": ours(args), "sb3_td3": sb3(args)}
-    for run in runs.values():
-        run(20)  # warm-up
+    runs = {f"clipmotion_{v}": ours(args, v) for v in variants}
+    if not args.no_sb3:
+        runs["sb3_td3"] = sb3(args)
+    compile_s = {}
+    for name, run in runs.items():
+        run(20)  # warm-up (and compile)
+        if getattr(run, "compile_s", None) is not None:
+            compile_s[name] = round(run.compile_s, 1)
     if args.profile:
         print(json.dumps({"config": vars(args), "ms_per_update": profile(runs, args.updates)}, indent=1))
         return
     rates: dict[str, list[float]] = {k: [] for k in runs}
-    ratios = []
     for _ in range(args.repeats):
-        rep = {}
         for name, run in runs.items():
             t = time.perf_counter()
             run(args.updates)
-            rep[name] = args.updates / (time.perf_counter() - t)
-            rates[name].append(rep[name])
-        ratios.append(rep["clipmotion"] / rep["sb3_td3"])
+            rates[name].append(args.updates / (time.perf_counter() - t))
     out = {
         "config": vars(args),
         "torch": torch.__version__,
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        "compile_s": compile_s,
         "median_updates_per_s": {k: round(statistics.median(v), 1) for k, v in rates.items()},
         "all_updates_per_s": {k: [round(x, 1) for x in v] for k, v in rates.items()},
-        "median_ratio": round(statistics.median(ratios), 2),
     }
+    base = rates.get("sb3_td3")
+    if base:  # ratio per repeat (side by side), then the median
+        out["median_ratio_to_sb3"] = {
+            k: round(statistics.median(r / b for r, b in zip(v, base, strict=True)), 2)
+            for k, v in rates.items()
+            if k != "sb3_td3"
+        }
+    if "clipmotion_fp32" in rates:
+        out["median_speedup_over_fp32"] = {
+            k: round(statistics.median(r / b for r, b in zip(v, rates["clipmotion_fp32"], strict=True)), 2)
+            for k, v in rates.items()
+            if k.startswith("clipmotion_")
+        }
     print(json.dumps(out, indent=1))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
 
 
 if __name__ == "__main__":
