@@ -193,3 +193,24 @@ def test_training_stores_the_stage_and_evaluate_resume_and_relabel_agree(tmp_pat
             expected.append(resumed.agent.act(obs, 0, eval_mode=True))
             obs, *_ = staged_env.step(expected[-1])
         np.testing.assert_allclose(ep.actions, np.clip(expected, -1, 1), atol=1e-6)
+
+
+def test_label_prints_the_variants_per_step_rewards(capsys) -> None:
+    import json
+
+    from clipmotion.cli import main as cli_main
+
+    argv = ["label", "--task", "drawer-open-v3", "--episodes", "1", "--reward", "motion-progress"]
+    assert cli_main(argv) == 0
+    text = capsys.readouterr().out
+    assert "motion-progress per step: " in text and "mean motion-progress return" in text
+    assert cli_main([*argv, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    ep = doc["episodes"][0]
+    task = load_task("drawer-open-v3")
+    # the printed rewards are the model's on the stage-augmented expert episode (seed 0)
+    expert = ExpertPolicy(task)
+    states = episode("drawer-open-v3", lambda o, t: expert.act(o))
+    expected = make_reward("motion-progress", task).rewards(Transitions(states[:-1], states[1:]))
+    np.testing.assert_allclose(ep["reward"], expected, atol=1e-5)
+    assert ep["return"] == pytest.approx(float(expected.sum()), abs=1e-3)

@@ -26,13 +26,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="episode i has seed SEED+i, printed with it; --seed SEED+i --episodes 1 repeats that episode",
     )
     p.add_argument("--episode-steps", type=int, default=100, help="steps per episode (Metaworld allows up to 500)")
+    p.add_argument(
+        "--reward",
+        default="motion-state",
+        help="state reward whose returns are shown (motion-state, motion-progress, default); "
+        "other than motion-state, each step's reward is printed too",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     p.set_defaults(func=run)
 
 
-def report(task: TaskSpec, policy: str, episodes: int, seed: int, episode_steps: int = 100) -> dict:
+def report(
+    task: TaskSpec, policy: str, episodes: int, seed: int, episode_steps: int = 100, reward: str = "motion-state"
+) -> dict:
     """The labelling run as the JSON document that ``--json`` prints."""
-    runs = label_episodes(task, policy, episodes, seed, episode_steps)
+    runs = label_episodes(task, policy, episodes, seed, episode_steps, reward)
     goal = goal_agreement(task, runs)
     return {
         "task": {
@@ -42,6 +50,7 @@ def report(task: TaskSpec, policy: str, episodes: int, seed: int, episode_steps:
             "n": task.n,
         },
         "policy": policy,
+        "reward": reward,
         "seed": seed,
         "episodes": [
             {
@@ -78,10 +87,13 @@ def print_report(doc: dict) -> None:
         mark = "success" if ep["succeeded"] else "no success"
         print(f"  episode seed {ep['seed']}: return {ep['return']:.2f} ({mark})")
         print(f"    {ep['timeline']}")
+        if doc["reward"] != "motion-state":
+            print(f"    {doc['reward']} per step: " + " ".join(f"{r:.2f}" for r in ep["reward"]))
     fr = "  ".join(f"{k} {v:.0%}" for k, v in s["label_fractions"].items())
+    name = "motion" if doc["reward"] == "motion-state" else doc["reward"]
     print(f"steps per motion: {fr}")
     print(
-        f"mean motion return {s['mean_return']:.2f} · success rate {s['success_rate']:.0%} · goal label vs "
+        f"mean {name} return {s['mean_return']:.2f} · success rate {s['success_rate']:.0%} · goal label vs "
         f"Metaworld success: agreement {s['goal_success_agreement']:.1%}, precision {s['goal_precision']:.1%}, "
         f"recall {s['goal_recall']:.1%} ({s['goal_steps']} goal / {s['success_steps']} success steps)"
     )
@@ -89,7 +101,7 @@ def print_report(doc: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     task = load_task(args.task)
-    doc = report(task, resolve_policy_name(args.policy), args.episodes, args.seed, args.episode_steps)
+    doc = report(task, resolve_policy_name(args.policy), args.episodes, args.seed, args.episode_steps, args.reward)
     if args.json:
         print(json.dumps(doc))
     else:

@@ -14,7 +14,7 @@ import numpy as np
 from clipmotion.data.policies import POLICIES, make_policy
 from clipmotion.data.rollout import Episode, rollout
 from clipmotion.envs import PAPER_EPISODE_STEPS, make_env
-from clipmotion.rewards import MotionLabeller
+from clipmotion.rewards import MotionLabeller, episode_rewards, make_reward
 from clipmotion.tasks import TaskSpec
 
 
@@ -24,7 +24,7 @@ class LabelledEpisode:
     labels: np.ndarray
     """``(T,)`` int: motion index per step."""
     rewards: np.ndarray
-    """``(T,)`` float: ``labels / n``."""
+    """``(T,)`` float: the reward model's rewards (``motion-state``: ``labels / n``)."""
 
 
 def timeline(labels: np.ndarray, task: TaskSpec) -> str:
@@ -40,9 +40,17 @@ policy, so episode ``i`` of a run from ``seed`` is the episode of a run from ``s
 
 
 def label_episodes(
-    task: TaskSpec, policy: str, episodes: int, seed: int, episode_steps: int = PAPER_EPISODE_STEPS
+    task: TaskSpec,
+    policy: str,
+    episodes: int,
+    seed: int,
+    episode_steps: int = PAPER_EPISODE_STEPS,
+    reward: str = "motion-state",
 ) -> list[LabelledEpisode]:
     """Run ``episodes`` episodes of ``policy`` with seeds ``seed, seed + 1, ...`` and label them.
+
+    ``reward`` names the state reward model whose per-step rewards are kept (``motion-state``,
+    ``motion-progress``, ``default``); the labels are always the state labeller's.
 
     An episode depends on its seed alone (see :data:`VARIATIONS_SEED`): the env's reset
     and the policy's generator are both seeded with it.
@@ -53,13 +61,16 @@ def label_episodes(
     # a trained agent acts deterministically and is costly to load: built once
     shared = None if policy in POLICIES else make_policy(policy, task, np.random.default_rng(seed))
     labeller = MotionLabeller(task)
+    model = make_reward(reward, task)
+    if model.needs_frames:
+        raise ValueError(f"label takes state rewards; {reward!r} needs camera frames")
     out = []
     try:
         for i in range(episodes):
             actor = shared or make_policy(policy, task, np.random.default_rng(seed + i))
             ep = rollout(env, actor, seed=seed + i)
             labels = labeller.labels(ep.obs, ep.next_obs)
-            out.append(LabelledEpisode(ep, labels, labeller.rewards_from_labels(labels)))
+            out.append(LabelledEpisode(ep, labels, episode_rewards(model, ep.observations, ep.env_rewards)))
     finally:
         env.close()
     return out

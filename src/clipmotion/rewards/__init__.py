@@ -10,7 +10,7 @@ from clipmotion.rewards.base import (
 )
 from clipmotion.rewards.env_reward import EnvReward
 from clipmotion.rewards.labeller import LABELLER_VERSION, MotionLabeller, StateMotionReward
-from clipmotion.rewards.progress import ProgressReward, StageTracker, stage_dim
+from clipmotion.rewards.progress import ProgressReward, StageTracker, episode_rewards, stage_dim
 
 __all__ = [
     "LABELLER_VERSION",
@@ -24,6 +24,7 @@ __all__ = [
     "Transitions",
     "known_rewards",
     "make_reward",
+    "episode_rewards",
     "register_reward",
     "stage_dim",
 ]

@@ -211,6 +211,21 @@ class ProgressReward:
         return (self.goal_reward * goal + shaping).astype(np.float32)
 
 
+def episode_rewards(model: object, states: np.ndarray, env_rewards: np.ndarray | None = None) -> np.ndarray:
+    """``(T,)`` rewards of a state reward model over one episode's ``(T+1, D)`` raw states.
+
+    A stage-tracking model (``stage_dim > 0``) gets the states with the stage's one-hot
+    appended, the stage being the running maximum of the episode's labels from 0.
+    """
+    states = np.asarray(states, dtype=np.float64)
+    if stage_dim(model):
+        tracker: StageTracker = model.tracker  # type: ignore[attr-defined]
+        labels = tracker.labeller.labels(states[:-1], states[1:])
+        states = tracker.augment(states, tracker.stages(labels))
+    batch = Transitions(states[:-1], states[1:], None if env_rewards is None else np.asarray(env_rewards))
+    return np.asarray(model.rewards(batch), dtype=np.float32)  # type: ignore[attr-defined]
+
+
 def stage_dim(model: object) -> int:
     """Values a reward model appends to the observation (0 unless it tracks a stage)."""
     return int(getattr(model, "stage_dim", 0))
