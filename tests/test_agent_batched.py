@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from clipmotion.agents import Batch, DDPGAgent, DDPGConfig
-from clipmotion.agents.batched import BatchedDDPG
+from clipmotion.agents.batched import BatchedDDPG, stack_batches
 
 CFG = DDPGConfig(hidden_dim=32, feature_dim=8, lr=1e-3, encoder_depth=2)
 SEEDS = [0, 1, 5]
@@ -28,10 +28,6 @@ def seed_batches(n_seeds: int, size: int = 32, seed: int = 0) -> list[Batch]:
         )
         for _ in range(n_seeds)
     ]
-
-
-def stack(batches: list[Batch]) -> Batch:
-    return Batch(*(torch.stack(column) for column in zip(*batches, strict=True)))
 
 
 def agent_tensors(agent: DDPGAgent) -> list[torch.Tensor]:
@@ -57,7 +53,7 @@ def test_batched_updates_equal_separate_agents_over_hundreds_of_updates() -> Non
     for step in range(300):
         per_seed = seed_batches(len(SEEDS), seed=step)
         expected = [agent.update(b, step) for agent, b in zip(separate, per_seed, strict=True)]
-        got = batched.update(stack(per_seed), step)
+        got = batched.update(stack_batches(per_seed), step)
         if step % 50 == 0 or step == 299:
             for e, g in zip(expected, got, strict=True):
                 assert g.keys() == e.keys()
@@ -87,5 +83,5 @@ def test_seeds_do_not_leak_into_each_other() -> None:
         batches = seed_batches(3, seed=step)
         other = list(batches)
         other[1] = seed_batches(1, seed=100 + step)[0]
-        ma, mb = a.update(stack(batches), step), b.update(stack(other), step)
+        ma, mb = a.update(stack_batches(batches), step), b.update(stack_batches(other), step)
         assert ma[0] == mb[0] and ma[2] == mb[2] and ma[1] != mb[1]

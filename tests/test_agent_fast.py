@@ -69,6 +69,7 @@ def test_bf16_acting_is_fp32_and_identical_to_fp32_acting() -> None:
     assert (fp32.act(obs, 0, eval_mode=True) == bf16.act(obs, 0, eval_mode=True)).all()
 
 
+@pytest.mark.slow  # two inductor compiles, ~1 min on 2 busy cores; `make test` runs it
 @pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None, reason="inductor needs a C++ compiler")
 def test_compiled_updates_match_eager_updates() -> None:
     eager = DDPGAgent(6, 2, SMALL, seed=0)

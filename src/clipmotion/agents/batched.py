@@ -34,6 +34,12 @@ from clipmotion.agents.ddpg import Batch, DDPGAgent, _adam
 from clipmotion.agents.networks import EnsembleLayerNorm, EnsembleLinear, TwinCritic
 
 
+def stack_batches(batches: Sequence[Batch]) -> Batch:
+    """One :class:`Batch` per seed → one batch with a leading seed axis (``(N, B, …)``; None stays None)."""
+    columns = zip(*batches, strict=True)
+    return Batch(*(None if col[0] is None else torch.stack(col) for col in columns))
+
+
 def ensemble_mlp(
     k: int, in_dim: int, hidden_dim: int, depth: int, out_dim: int | None, *, full_precision_input: bool = False
 ) -> nn.Sequential:
