@@ -297,25 +297,11 @@ def collect(
     a subclass can change how episodes are produced.
     """
     collector_cls = collector or ShardCollector
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
-    if not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    if backend == "inprocess" and workers != 1:
-        raise ValueError("the in-process backend runs one worker; use --backend ray for --workers > 1")
-    if config.camera not in CAMERAS:
-        raise ValueError(f"unknown camera {config.camera!r}")
+    _check_backend(config, workers, backend)
     start = time.perf_counter()
     out = Path(out)
     task = load_task(config.task)
-    out.mkdir(parents=True, exist_ok=True)
-    if (out / MANIFEST).exists():
-        manifest = read_manifest(out)
-        _check_resume(manifest, config, task, out)
-    else:
-        manifest = _new_manifest(config, task)
-    for stale in out.glob(".*.tmp"):  # a dead writer's temporary file
-        stale.unlink(missing_ok=True)
+    manifest = _open_manifest(out, config, task)
     plans = plan_shards(config)
     done = _done_shards(out, manifest, plans)
     todo = [p for p in plans if p.name not in done]
@@ -350,23 +336,54 @@ def collect(
             failed = _collect_ray(config, out, todo, workers, finished, bar, collector_cls)
     finally:
         bar.close()
-    complete = [e for e in entries.values() if e["status"] == "complete" and e["name"] in {p.name for p in plans}]
-    result = CollectResult(
-        directory=out,
-        transitions=sum(e["transitions"] for e in complete),
-        episodes=sum(e["episodes"] for e in complete),
-        shards=len(complete),
-        collected_shards=len(todo) - len(failed),
-        collected_transitions=sum(e["transitions"] for e in complete if e["name"] in {p.name for p in todo}),
-        seconds=time.perf_counter() - start,
-        failed=failed,
-    )
+    result = _result(out, entries, plans, todo, failed, time.perf_counter() - start)
     if failed:
         raise CollectionIncomplete(
             f"{len(failed)} shard(s) failed ({', '.join(failed)}); {result.transitions} transitions are complete "
             f"in {out}. Rerun the same command to resume."
         )
     return result
+
+
+def _check_backend(config: CollectConfig, workers: int, backend: str) -> None:
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if backend == "inprocess" and workers != 1:
+        raise ValueError("the in-process backend runs one worker; use --backend ray for --workers > 1")
+    if config.camera not in CAMERAS:
+        raise ValueError(f"unknown camera {config.camera!r}")
+
+
+def _open_manifest(out: Path, config: CollectConfig, task: TaskSpec) -> dict[str, Any]:
+    """The manifest of the dataset in ``out`` (checked against ``config``), or a new one; removes
+    the temporary files of writers that died."""
+    out.mkdir(parents=True, exist_ok=True)
+    if (out / MANIFEST).exists():
+        manifest = read_manifest(out)
+        _check_resume(manifest, config, task, out)
+    else:
+        manifest = _new_manifest(config, task)
+    for stale in out.glob(".*.tmp"):  # a dead writer's temporary file
+        stale.unlink(missing_ok=True)
+    return manifest
+
+
+def _result(out: Path, entries: dict[str, dict[str, Any]], plans: list[ShardPlan], todo: list[ShardPlan],
+            failed: list[str], seconds: float) -> CollectResult:  # fmt: skip
+    planned, collected = {p.name for p in plans}, {p.name for p in todo}
+    complete = [e for e in entries.values() if e["status"] == "complete" and e["name"] in planned]
+    return CollectResult(
+        directory=out,
+        transitions=sum(e["transitions"] for e in complete),
+        episodes=sum(e["episodes"] for e in complete),
+        shards=len(complete),
+        collected_shards=len(todo) - len(failed),
+        collected_transitions=sum(e["transitions"] for e in complete if e["name"] in collected),
+        seconds=seconds,
+        failed=failed,
+    )
 
 
 def _bar(total: int, initial: int, desc: str, enabled: bool) -> Any:

@@ -354,6 +354,60 @@ class PairSample(NamedTuple):
     """Step of the transition in its episode (0-based)."""
 
 
+def _check_dataset_args(split: str, val_fraction: float, dtype: str) -> None:
+    if split not in ("train", "val", "all"):
+        raise ValueError(f"split must be 'train', 'val' or 'all', got {split!r}")
+    if not 0.0 <= val_fraction < 1.0:
+        raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
+    if dtype not in ("uint8", "float"):
+        raise ValueError(f"dtype must be 'uint8' or 'float', got {dtype!r}")
+
+
+def held_out_episodes(episodes: np.ndarray, val_fraction: float, seed: int) -> set[int]:
+    """The validation episodes: the first ``round(val_fraction * N)`` of a seeded permutation
+    (at least one when ``val_fraction > 0`` and there are at least two episodes)."""
+    perm = np.random.default_rng(seed).permutation(episodes)
+    n_val = 0 if val_fraction == 0 or len(episodes) < 2 else max(1, round(val_fraction * len(episodes)))
+    return set(perm[:n_val].tolist())
+
+
+class _ShardIndex(NamedTuple):
+    """Every transition of the complete shards, in shard order."""
+
+    columns: dict[str, np.ndarray]
+    """``shard``, ``frame`` (row of ``o``), ``row`` (in the shard's arrays), ``episode``, ``step``."""
+    labels: np.ndarray
+    obs: np.ndarray
+    next_obs: np.ndarray
+    policy_ids: np.ndarray
+    """Index into ``policies`` of each transition's policy."""
+    policies: list[str]
+
+
+def _index_shards(shards: Sequence[Path]) -> _ShardIndex:
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("shard", "frame", "row", "episode", "step")}
+    policies: list[str] = []
+    labels, obs, next_obs, policy_ids = [], [], [], []
+    for s, path in enumerate(shards):
+        data, _ = read_shard(path)
+        for i in range(len(data.length)):
+            frows, rows = data.episode_slices(i)
+            t = int(data.length[i])
+            cols["shard"].append(np.full(t, s))
+            cols["frame"].append(np.arange(frows.start, frows.stop - 1))
+            cols["row"].append(np.arange(rows.start, rows.stop))
+            cols["episode"].append(np.full(t, int(data.episode_index[i])))
+            cols["step"].append(np.arange(t))
+            if data.policy[i] not in policies:
+                policies.append(data.policy[i])
+            policy_ids.append(np.full(t, policies.index(data.policy[i])))
+            obs.append(data.observations[frows][:-1])
+            next_obs.append(data.observations[frows][1:])
+        labels.append(data.labels)
+    return _ShardIndex({k: np.concatenate(v) for k, v in cols.items()}, np.concatenate(labels), np.concatenate(obs),
+                       np.concatenate(next_obs), np.concatenate(policy_ids), policies)  # fmt: skip
+
+
 class PairDataset(Dataset):
     """A torch ``Dataset`` of labelled image pairs ``(o, o', label)``, split by episode.
 
@@ -376,12 +430,7 @@ class PairDataset(Dataset):
         dtype: Literal["uint8", "float"] = "uint8",
         transform: Callable[[PairSample], Any] | None = None,
     ) -> None:
-        if split not in ("train", "val", "all"):
-            raise ValueError(f"split must be 'train', 'val' or 'all', got {split!r}")
-        if not 0.0 <= val_fraction < 1.0:
-            raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
-        if dtype not in ("uint8", "float"):
-            raise ValueError(f"dtype must be 'uint8' or 'float', got {dtype!r}")
+        _check_dataset_args(split, val_fraction, dtype)
         self.directory = Path(directory)
         self.manifest = read_manifest(self.directory)
         self.split, self.val_fraction, self.seed = split, val_fraction, seed
@@ -391,41 +440,18 @@ class PairDataset(Dataset):
         self.shards = complete_shards(self.directory, self.manifest)
         if not self.shards:
             raise ShardError(f"{self.directory}: the dataset has no complete shard")
-        # per-transition index: shard, frame row of o, row in the shard's arrays
-        cols: dict[str, list[np.ndarray]] = {k: [] for k in ("shard", "frame", "row", "episode", "step")}
-        self._policies: list[str] = []
-        labels, obs, next_obs, policy_ids = [], [], [], []
-        for s, path in enumerate(self.shards):
-            data, _ = read_shard(path)
-            for i in range(len(data.length)):
-                frows, rows = data.episode_slices(i)
-                t = int(data.length[i])
-                cols["shard"].append(np.full(t, s))
-                cols["frame"].append(np.arange(frows.start, frows.stop - 1))
-                cols["row"].append(np.arange(rows.start, rows.stop))
-                cols["episode"].append(np.full(t, int(data.episode_index[i])))
-                cols["step"].append(np.arange(t))
-                if data.policy[i] not in self._policies:
-                    self._policies.append(data.policy[i])
-                policy_ids.append(np.full(t, self._policies.index(data.policy[i])))
-                obs.append(data.observations[frows][:-1])
-                next_obs.append(data.observations[frows][1:])
-            labels.append(data.labels)
-        index = {k: np.concatenate(v) for k, v in cols.items()}
-        all_labels = np.concatenate(labels)
-        episodes = np.unique(index["episode"])
-        perm = np.random.default_rng(seed).permutation(episodes)
-        n_val = 0 if val_fraction == 0 or len(episodes) < 2 else max(1, round(val_fraction * len(episodes)))
-        val_eps = set(perm[:n_val].tolist())
-        in_val = np.isin(index["episode"], list(val_eps))
+        index = _index_shards(self.shards)
+        self._policies = index.policies
+        val_eps = held_out_episodes(np.unique(index.columns["episode"]), val_fraction, seed)
+        in_val = np.isin(index.columns["episode"], list(val_eps))
         keep = {"train": ~in_val, "val": in_val, "all": np.ones_like(in_val)}[split]
-        self.episodes = np.unique(index["episode"][keep])
-        self._shard, self._frame = index["shard"][keep], index["frame"][keep]
-        self._episode, self._step = index["episode"][keep], index["step"][keep]
-        self.labels = all_labels[keep]
-        self._policy = np.concatenate(policy_ids)[keep]
-        self._obs = np.concatenate(obs)[keep].astype(np.float32)
-        self._next_obs = np.concatenate(next_obs)[keep].astype(np.float32)
+        self.episodes = np.unique(index.columns["episode"][keep])
+        self._shard, self._frame = index.columns["shard"][keep], index.columns["frame"][keep]
+        self._episode, self._step = index.columns["episode"][keep], index.columns["step"][keep]
+        self.labels = index.labels[keep]
+        self._policy = index.policy_ids[keep]
+        self._obs = index.obs[keep].astype(np.float32)
+        self._next_obs = index.next_obs[keep].astype(np.float32)
         self._files: dict[int, h5py.File] = {}
         self._pid = os.getpid()
 
