@@ -214,3 +214,17 @@ def test_label_prints_the_variants_per_step_rewards(capsys) -> None:
     expected = make_reward("motion-progress", task).rewards(Transitions(states[:-1], states[1:]))
     np.testing.assert_allclose(ep["reward"], expected, atol=1e-5)
     assert ep["return"] == pytest.approx(float(expected.sum()), abs=1e-3)
+
+
+def test_gymnasium_id_with_the_variant_observes_the_stage_and_passes_sb3s_checker() -> None:
+    import gymnasium as gym
+    from stable_baselines3.common.env_checker import check_env
+
+    import clipmotion  # noqa: F401  (registers the clipmotion/<task> ids)
+
+    task = load_task("drawer-open-v3")
+    env = gym.make("clipmotion/drawer-open-v3", reward="motion-progress", seed=0)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape == (task.obs_dim + task.n + 1,) and info["stage"] == 0
+    check_env(env, warn=False)  # the wrapped env, stage one-hot included
+    env.close()
