@@ -381,15 +381,16 @@ def anchor_curve(algo: str, task: str, anchors: Path | None = None) -> tuple[np.
 
 # ------------------------------------------------------------------ the report
 
-REWARD_ORDER = ("motion-state", "motion-image", "zsrm", "default")
+REWARD_ORDER = ("motion-progress", "motion-state", "motion-image", "zsrm", "default")
 REWARD_LABEL = {
+    "motion-progress": "motion-progress (state, unfarmable)",
     "motion-state": "CLIP-Motion (state)",
     "motion-image": "CLIP-Motion (image)",
     "zsrm": "ZSRM",
     "default": "Metaworld default",
 }
-REWARD_COLOR = {"motion-state": "C0", "motion-image": "C2", "zsrm": "C3", "default": "C1"}
-REWARD_MARKER = {"motion-state": "o", "motion-image": "s", "zsrm": "^", "default": "D"}
+REWARD_COLOR = {"motion-progress": "C4", "motion-state": "C0", "motion-image": "C2", "zsrm": "C3", "default": "C1"}
+REWARD_MARKER = {"motion-progress": "P", "motion-state": "o", "motion-image": "s", "zsrm": "^", "default": "D"}
 
 
 def _line_style(reward: str, i: int) -> dict[str, Any]:
