@@ -20,13 +20,14 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
+from clipmotion.envs import RenderConfig
 from clipmotion.files import atomic_write
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import (
@@ -171,6 +172,141 @@ def _same_setup(saved: ModelCard, card: ModelCard, where: Path) -> None:
             raise ValueError(f"{where}: cannot resume: the checkpoint's {what} is {a}, this run's is {b}")
 
 
+def _check_pairs(task: TaskSpec, train: PairSet, val: PairSet) -> None:
+    if train.task != task.name or val.task != task.name:
+        raise ValueError(f"pairs of task {train.task!r}/{val.task!r}, but fine-tuning for {task.name!r}")
+    if train.render != val.render:
+        raise ValueError(f"train and val frames differ in render config: {train.render} vs {val.render}")
+
+
+class _Start(NamedTuple):
+    """Where a fine-tuning run starts: a fresh model card, or a resume state and its card."""
+
+    card: ModelCard
+    pretrained: PretrainedSource
+    state: dict[str, Any] | None
+    saved: ModelCard | None
+
+
+def _start(
+    task: TaskSpec, model_cfg: ModelConfig, render: RenderConfig, config: FinetuneConfig, out: Path, resume: bool
+) -> _Start:
+    resume_file = _resume_path(out)
+    state: dict[str, Any] | None = None
+    saved: ModelCard | None = None
+    if resume:
+        if not resume_file.is_file():
+            raise FileNotFoundError(f"--resume: no resume state {resume_file} (was {out} written by finetune?)")
+        state = torch.load(resume_file, map_location="cpu", weights_only=True)
+        saved = ModelCard.from_json(state["card"], str(resume_file))
+        pretrained = saved.pretrained
+    else:
+        pretrained = resolve_pretrained(config.pretrained, config.arch)
+    card = ModelCard.new(task, config.kind, model_cfg, render, pretrained)
+    if saved is not None:
+        _same_setup(saved, card, resume_file)
+    return _Start(card, pretrained, state, saved)
+
+
+def _optimizer(
+    model: ImageCLIP, config: FinetuneConfig, lr: float, total: int
+) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LambdaLR]:
+    """AdamW with linear warm-up, then a cosine decay to 0 over ``total`` steps."""
+    if config.freeze_token_embedding:
+        model.clip.token_embedding.requires_grad_(False)
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=config.weight_decay)
+
+    def schedule(step: int) -> float:
+        if step < config.warmup_steps:
+            return (step + 1) / config.warmup_steps
+        t = (step - config.warmup_steps) / max(1, total - config.warmup_steps)
+        return 0.5 * (1 + math.cos(math.pi * min(1.0, t)))
+
+    return opt, torch.optim.lr_scheduler.LambdaLR(opt, schedule)
+
+
+def _train_epoch(
+    model: ImageCLIP,
+    train: PairSet,
+    y_train: np.ndarray,
+    order: np.ndarray,
+    tokens: torch.Tensor,
+    opt: torch.optim.Optimizer,
+    sched: torch.optim.lr_scheduler.LambdaLR,
+    steps: int,
+    batch_size: int,
+    amp: bool,
+    bar_desc: str | None,
+) -> tuple[list[float], int, int]:
+    """One epoch of updates over the batches of ``order``: ``(losses, correct, seen)``."""
+    model.train()
+    device = tokens.device
+    losses, correct, seen = [], 0, 0
+    bar = tqdm(range(steps), desc=bar_desc, disable=bar_desc is None, leave=False, dynamic_ncols=True)
+    for step in bar:
+        idx = order[step * batch_size : (step + 1) * batch_size]
+        x = model_inputs(model, train, idx)
+        y = torch.from_numpy(y_train[idx]).to(device)
+        with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp):
+            logits = model(x, tokens)  # (B, K)
+            loss = F.cross_entropy(logits.float(), y)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+        losses.append(loss.item())
+        correct += int((logits.argmax(1) == y).sum())
+        seen += len(idx)
+        if step % 10 == 0:
+            bar.set_postfix(loss=f"{np.mean(losses[-50:]):.3f}", acc=f"{correct / seen:.3f}")
+    return losses, correct, seen
+
+
+def _load_resume_state(
+    state: dict[str, Any],
+    saved: ModelCard,
+    model: ImageCLIP,
+    opt: torch.optim.Optimizer,
+    sched: torch.optim.lr_scheduler.LambdaLR,
+) -> tuple[list[dict[str, Any]], int]:
+    """Load a resume state into the model, optimiser and schedule: ``(history, epochs done)``."""
+    model.load_state_dict(state["model"])
+    opt.load_state_dict(state["optimizer"])
+    sched.load_state_dict(state["scheduler"])
+    return list(saved.training.get("history", [])), int(state["epoch"])
+
+
+def _setup_lines(train: PairSet, val: PairSet, names: tuple[str, ...], y_train: np.ndarray, device: str, lr: float,
+                 steps: int, config: FinetuneConfig) -> tuple[str, str]:  # fmt: skip
+    """What the run trains on and how, in two log lines."""
+    counts = dict(zip(names, np.bincount(y_train, minlength=len(names)).tolist(), strict=True))
+    return (
+        f"train: {len(train)} pairs from {len(np.unique(train.episodes))} episodes, val: {len(val)} pairs from "
+        f"{len(np.unique(val.episodes))} held-out episodes; classes {counts}",
+        f"device {device}, lr {lr:g}, {steps} steps/epoch of "
+        f"{config.batch_size}, {'class-balanced' if config.balanced else 'uniform'} sampling",
+    )
+
+
+def _save_resume_state(
+    path: Path,
+    model: ImageCLIP,
+    opt: torch.optim.Optimizer,
+    sched: torch.optim.lr_scheduler.LambdaLR,
+    epochs_done: int,
+    card: ModelCard,
+) -> None:
+    state = {
+        "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "optimizer": opt.state_dict(),
+        "scheduler": sched.state_dict(),
+        "epoch": epochs_done,
+        "card": card.to_json(),
+    }
+    atomic_write(path, lambda tmp: torch.save(state, tmp))
+
+
 def finetune(
     task: TaskSpec,
     train: PairSet,
@@ -184,134 +320,105 @@ def finetune(
 ) -> ImageClassifier:
     """Fine-tune on ``train``, evaluate on ``val`` each epoch, write ``out`` after each epoch."""
     out = Path(out)
-    if train.task != task.name or val.task != task.name:
-        raise ValueError(f"pairs of task {train.task!r}/{val.task!r}, but fine-tuning for {task.name!r}")
-    if train.render != val.render:
-        raise ValueError(f"train and val frames differ in render config: {train.render} vs {val.render}")
+    _check_pairs(task, train, val)
     torch.set_num_threads(config.threads)
     device = config.resolve_device()
-    kind = config.kind
-    names = class_names(task, kind)
+    names = class_names(task, config.kind)
     k = len(names)
-    y_train = targets(task, train.labels, kind)
+    y_train = targets(task, train.labels, config.kind)
     if len(np.unique(y_train)) < 2:
         raise ValueError(f"the training pairs contain only class(es) {np.unique(y_train).tolist()}; need at least 2")
-
     model_cfg = ModelConfig(config.arch, config.image_size, config.frames)
-    resume_file = _resume_path(out)
-    state: dict[str, Any] | None = None
-    if resume:
-        if not resume_file.is_file():
-            raise FileNotFoundError(f"--resume: no resume state {resume_file} (was {out} written by finetune?)")
-        state = torch.load(resume_file, map_location="cpu", weights_only=True)
-        saved = ModelCard.from_json(state["card"], str(resume_file))
-        pretrained = saved.pretrained
-    else:
-        pretrained = resolve_pretrained(config.pretrained, config.arch)
-    card = ModelCard.new(task, kind, model_cfg, train.render, pretrained)
-    if state is not None:
-        _same_setup(saved, card, resume_file)
+    card, pretrained, state, saved = _start(task, model_cfg, train.render, config, out, resume)
     log(f"image model: {model_cfg.arch} @ {model_cfg.image_size} px, {model_cfg.frames} frame(s), "
-        f"{'resumed from ' + str(resume_file) + '; initial ' if state else ''}{pretrained.describe()}")
-
+        f"{'resumed from ' + str(_resume_path(out)) + '; initial ' if state else ''}{pretrained.describe()}")
     torch.manual_seed(config.seed)
-    model = ImageCLIP.build(model_cfg, train.render, pretrained if state is None else PretrainedSource("none"))
-    model.to(device)
+    initial = pretrained if state is None else PretrainedSource("none")  # a resumed run loads its own weights
+    model = ImageCLIP.build(model_cfg, train.render, initial).to(device)
     tokens = tokenizer(model_cfg.arch)(list(card.texts)).to(device)  # (K, L)
     lr = config.learning_rate(pretrained)
-    if config.freeze_token_embedding:
-        model.clip.token_embedding.requires_grad_(False)
-    params = [p for p in model.parameters() if p.requires_grad]
-    opt = torch.optim.AdamW(params, lr=lr, weight_decay=config.weight_decay)
     per_epoch = config.pairs_per_epoch or len(train)
     steps_per_epoch = -(-per_epoch // config.batch_size)
-    total = steps_per_epoch * config.epochs
-
-    def schedule(step: int) -> float:
-        if step < config.warmup_steps:
-            return (step + 1) / config.warmup_steps
-        t = (step - config.warmup_steps) / max(1, total - config.warmup_steps)
-        return 0.5 * (1 + math.cos(math.pi * min(1.0, t)))
-
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, schedule)
+    opt, sched = _optimizer(model, config, lr, steps_per_epoch * config.epochs)
     history: list[dict[str, Any]] = []
-    start_epoch = 0
-    if state is not None:
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        sched.load_state_dict(state["scheduler"])
-        history = list(saved.training.get("history", []))
-        start_epoch = int(state["epoch"])
+    start_epoch = 0  # epochs done
+    if state is not None and saved is not None:
+        history, start_epoch = _load_resume_state(state, saved, model, opt, sched)
         if start_epoch >= config.epochs:
             log(f"already trained {start_epoch} of {config.epochs} epochs; nothing to do")
     amp = device.type == "cuda"
-    log(f"train: {len(train)} pairs from {len(np.unique(train.episodes))} episodes, val: {len(val)} pairs from "
-        f"{len(np.unique(val.episodes))} held-out episodes; classes {dict(zip(names, np.bincount(y_train, minlength=k).tolist(), strict=True))}")  # noqa: E501
-    log(f"device {device}{' (bf16 autocast)' if amp else ''}, lr {lr:g}, {steps_per_epoch} steps/epoch of "
-        f"{config.batch_size}, {'class-balanced' if config.balanced else 'uniform'} sampling")
-
+    for line in _setup_lines(train, val, names, y_train, f"{device}{' (bf16 autocast)' if amp else ''}", lr,
+                             steps_per_epoch, config):  # fmt: skip
+        log(line)
     for epoch in range(start_epoch, config.epochs):
         gen = torch.Generator().manual_seed(config.seed * 100_003 + epoch)
-        order = _sample(y_train, k, per_epoch, config.balanced, gen)
-        model.train()
-        t0 = time.perf_counter()
-        losses, correct, seen = [], 0, 0
-        bar = tqdm(range(steps_per_epoch), desc=f"epoch {epoch + 1}/{config.epochs}", disable=not progress,
-                   leave=False, dynamic_ncols=True)
-        for step in bar:
-            idx = order[step * config.batch_size : (step + 1) * config.batch_size]
-            x = model_inputs(model, train, idx)
-            y = torch.from_numpy(y_train[idx]).to(device)
-            with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp):
-                logits = model(x, tokens)  # (B, K)
-                loss = F.cross_entropy(logits.float(), y)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            sched.step()
-            losses.append(loss.item())
-            correct += int((logits.argmax(1) == y).sum())
-            seen += len(idx)
-            if step % 10 == 0:
-                bar.set_postfix(loss=f"{np.mean(losses[-50:]):.3f}", acc=f"{correct / seen:.3f}")
+        order, t0 = _sample(y_train, k, per_epoch, config.balanced, gen), time.perf_counter()
+        losses, correct, seen = _train_epoch(model, train, y_train, order, tokens, opt, sched, steps_per_epoch,
+                                             config.batch_size, amp, f"epoch {epoch + 1}/{config.epochs}" if progress
+                                             else None)  # fmt: skip
         train_s = time.perf_counter() - t0
-        ev = evaluate_split(model, tokens, val, task, kind, config.eval_batch_size)
-        row = {
-            "epoch": epoch + 1,
-            "train_loss": float(np.mean(losses)),
-            "train_accuracy": correct / seen,
-            "val_loss": ev["loss"],
-            "val_accuracy": ev["accuracy"],
-            "val_macro_f1": ev["macro_f1"],
-            "val_majority_rate": ev["majority_rate"],
-            "train_pairs_per_s": seen / train_s,
-            "seconds": time.perf_counter() - t0,
-            "temperature": float(model.temperature.item()),
-        }
+        ev = evaluate_split(model, tokens, val, task, config.kind, config.eval_batch_size)
+        row = _epoch_row(epoch + 1, losses, correct, seen, ev, train_s, time.perf_counter() - t0, model)
         history.append(row)
-        log(f"epoch {epoch + 1}/{config.epochs}: train loss {row['train_loss']:.4f} acc {row['train_accuracy']:.3f} | "
-            f"val loss {ev['loss']:.4f} acc {ev['accuracy']:.3f} macro-F1 {ev['macro_f1']:.3f} "
-            f"(majority {ev['majority_rate']:.3f}) | {row['train_pairs_per_s']:.0f} pairs/s, {row['seconds']:.0f} s")
-        card = card.replace_training({
-            "config": asdict(config),
-            "lr": lr,
-            "epochs_done": epoch + 1,
-            "train_pairs": len(train),
-            "val_pairs": len(val),
-            "train_episodes": int(len(np.unique(train.episodes))),
-            "val_episodes": int(len(np.unique(val.episodes))),
-            "data": data_meta or {},
-            "history": history,
-        })
+        log(_epoch_message(row, config.epochs))
+        card = card.replace_training(_training_record(config, lr, epoch + 1, train, val, data_meta, history))
         save_model(out, model, card)
-        resume_state = {
-            "model": {k_: v.detach().cpu() for k_, v in model.state_dict().items()},
-            "optimizer": opt.state_dict(),
-            "scheduler": sched.state_dict(),
-            "epoch": epoch + 1,
-            "card": card.to_json(),
-        }
-        atomic_write(resume_file, lambda tmp, s=resume_state: torch.save(s, tmp))
-    if state is not None and start_epoch >= config.epochs:
+        _save_resume_state(_resume_path(out), model, opt, sched, epoch + 1, card)
+    if saved is not None and start_epoch >= config.epochs:
         card = saved
     return ImageClassifier(model.eval(), card, task)
+
+
+def _epoch_row(
+    epochs_done: int,
+    losses: list[float],
+    correct: int,
+    seen: int,
+    ev: dict[str, Any],
+    train_s: float,
+    seconds: float,
+    model: ImageCLIP,
+) -> dict[str, Any]:
+    """One epoch of the training history: training loss and accuracy, the validation scores, speed."""
+    return {
+        "epoch": epochs_done,
+        "train_loss": float(np.mean(losses)),
+        "train_accuracy": correct / seen,
+        "val_loss": ev["loss"],
+        "val_accuracy": ev["accuracy"],
+        "val_macro_f1": ev["macro_f1"],
+        "val_majority_rate": ev["majority_rate"],
+        "train_pairs_per_s": seen / train_s,
+        "seconds": seconds,
+        "temperature": float(model.temperature.item()),
+    }
+
+
+def _epoch_message(row: dict[str, Any], epochs: int) -> str:
+    return (f"epoch {row['epoch']}/{epochs}: train loss {row['train_loss']:.4f} acc {row['train_accuracy']:.3f} | "
+            f"val loss {row['val_loss']:.4f} acc {row['val_accuracy']:.3f} macro-F1 {row['val_macro_f1']:.3f} "
+            f"(majority {row['val_majority_rate']:.3f}) | {row['train_pairs_per_s']:.0f} pairs/s, "
+            f"{row['seconds']:.0f} s")
+
+
+def _training_record(
+    config: FinetuneConfig,
+    lr: float,
+    epochs_done: int,
+    train: PairSet,
+    val: PairSet,
+    data_meta: dict[str, Any] | None,
+    history: list[dict[str, Any]],
+) -> dict[str, Any]:
+    """The model card's ``training`` section: how the model was trained, epoch by epoch."""
+    return {
+        "config": asdict(config),
+        "lr": lr,
+        "epochs_done": epochs_done,
+        "train_pairs": len(train),
+        "val_pairs": len(val),
+        "train_episodes": int(len(np.unique(train.episodes))),
+        "val_episodes": int(len(np.unique(val.episodes))),
+        "data": data_meta or {},
+        "history": history,
+    }
