@@ -109,7 +109,8 @@ def test_good_spec_parses():
 
 PUSH_V3 = """
 # push-v3, added without code: push the puck along the table to the goal
-name = "push-v3"
+name = "my-push-v3"
+env = "push-v3"
 summary = "push the puck to the goal"
 
 [gripper]
@@ -148,9 +149,9 @@ text = "the puck is at the goal"
 
 def test_a_seventh_task_from_a_spec_file_alone(tmp_path):
     path = write(tmp_path, PUSH_V3)
-    assert tomllib.loads(PUSH_V3)["name"] == "push-v3"
+    assert tomllib.loads(PUSH_V3)["name"] == "my-push-v3"
     spec = load_task(str(path))
-    assert spec.name == "push-v3" and "push-v3" not in known_tasks()
+    assert spec.name == "my-push-v3" and "my-push-v3" not in known_tasks()
     env = make_env(spec, seed=0)
     labeller = MotionLabeller(spec)
     expert = make_policy("expert", spec, np.random.default_rng(0))
