@@ -8,9 +8,14 @@ from dataclasses import fields
 from typing import Any
 
 from clipmotion.agents import DDPGConfig
+from clipmotion.cli.config_flags import add_config_flags, config_values
+from clipmotion.experiments.sampling import BACKENDS
 from clipmotion.experiments.trainer import TrainConfig, Trainer
 
 _AGENT_FLAGS = {f.name: f.type for f in fields(DDPGConfig)}
+_NOT_FLAGS = ("reward_options", "agent")
+"""TrainConfig fields with flags of their own (``--reward-option``, ``--agent``); every other field
+is a flag named after it (``--warmup`` for ``warmup_samples``), its help the field's docstring."""
 
 
 def _option(text: str) -> tuple[str, str]:
@@ -22,8 +27,13 @@ def _option(text: str) -> tuple[str, str]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the DDPG agent (writes a run folder; --resume continues one)")
-    p.add_argument("--task", help="a shipped task name or the path of a .toml spec")
-    p.add_argument("--reward", default=None, help="reward model: default, motion-state, motion-image, zsrm, …")
+    add_config_flags(
+        p,
+        TrainConfig,
+        skip=_NOT_FLAGS,
+        flags={"warmup_samples": ["--warmup"]},
+        choices={"backend": BACKENDS},
+    )
     p.add_argument(
         "--reward-option",
         action="append",
@@ -32,24 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="option of the reward model, e.g. model=CKPT (repeatable)",
     )
-    p.add_argument("--steps", type=int, help="environment samples (default 500000)")
-    p.add_argument("--seed", type=int)
     p.add_argument("--out", help="run folder to create")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its latest checkpoint")
-    p.add_argument("--eval-every", type=int, help="evaluate and checkpoint every N samples (default 50000)")
-    p.add_argument("--eval-episodes", type=int, help="deterministic episodes per evaluation (default 10)")
-    p.add_argument("--eval-horizon", type=int, help="steps per evaluation episode (default 500)")
-    p.add_argument("--episode-steps", type=int, help="steps per training episode (default 100)")
-    p.add_argument("--updates-per-episode", type=int, help="updates after each collected episode (default 25)")
-    p.add_argument("--warmup", type=int, dest="warmup_samples", help="random-action samples first (default 5000)")
-    p.add_argument("--batch-size", type=int)
-    p.add_argument("--buffer-size", type=int, help="replay capacity (default: --steps)")
-    p.add_argument("--backend", choices=("inprocess", "ray"), help="sampling backend (default inprocess)")
-    p.add_argument("--workers", type=int, help="sampler workers (default 1)")
-    p.add_argument("--ray-num-cpus", type=int, help="num_cpus for ray.init (default: --workers)")
-    p.add_argument("--torch-threads", type=int)
-    p.add_argument("--render-size", type=int, help="frame size for image reward models (default: the model's)")
-    p.add_argument("--camera", help="camera for image reward models (default: the model's)")
     p.add_argument(
         "--agent",
         action="append",
@@ -77,22 +71,13 @@ def _agent_config(pairs: list[tuple[str, str]]) -> DDPGConfig:
     return DDPGConfig(**values)
 
 
-_TRAIN_FLAGS = (
-    "steps", "seed", "eval_every", "eval_episodes", "eval_horizon", "episode_steps", "updates_per_episode",
-    "warmup_samples", "batch_size", "buffer_size", "backend", "workers", "ray_num_cpus", "torch_threads",
-    "render_size", "camera", "reward",
-)  # fmt: skip
-
-
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     if not args.task:
         raise ValueError("--task is required for a new run (or give --resume RUN_DIR)")
-    values = {k: getattr(args, k) for k in _TRAIN_FLAGS if getattr(args, k) is not None}
     return TrainConfig(
-        task=args.task,
+        **config_values(args, TrainConfig, _NOT_FLAGS),
         reward_options=dict(args.reward_option),
         agent=_agent_config(args.agent),
-        **values,
     )
 
 

@@ -62,8 +62,10 @@ class GridConfig:
     steps: int = 500_000
     """Environment samples per trial."""
     eval_every: int = 50_000
+    """Evaluate (and checkpoint) every this many samples."""
     models: str | None = None
-    """Folder of image-model checkpoints: ``<models>/<task>/<reward>.safetensors``."""
+    """Folder of image-model checkpoints: ``<models>/<task>/<reward>.safetensors`` (``motion-image`` and
+    ``zsrm``)."""
     backend: str = "inprocess"
     """``inprocess`` (trials one after another here) or ``ray`` (Ray Tune trials)."""
     cpus_per_trial: float = 1.0
