@@ -1,0 +1,86 @@
+"""The table of every Metaworld v3 MT50 task: its shipped spec checked on expert rollouts.
+
+    nice -n 15 .venv/bin/python results/specs/validate.py [--expert 10] [--random 4] > results/specs/table.md
+
+Each shipped spec is scored by ``clipmotion.data.validation.validate_spec`` (the function
+behind ``tests/test_mt50_specs.py``) on more episodes than the test uses; the tasks with no
+spec are listed with the reason. The output is the Markdown table of results/specs/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import metaworld
+
+from clipmotion.data.validation import validate_spec
+from clipmotion.envs import PAPER_EPISODE_STEPS
+from clipmotion.tasks import known_tasks, load_task
+
+NO_SPEC = {
+    "assembly-v3": "not attempted yet (grasp the nut and move it over the peg)",
+    "basketball-v3": (
+        "success scales z by 2 (|(ball - hoop) * [1, 1, 2]| <= 0.08); an xyz sphere gives recall 67%: "
+        "the goal would need per-axis scales"
+    ),
+    "box-close-v3": "not attempted yet",
+    "dial-turn-v3": "reach → push → goal tried: the rim push is never labelled push (grip point off), not fixed yet",
+    "disassemble-v3": "success is one-sided (nut_z > goal_z); the goal predicate is a two-sided distance: recall 2%",
+    "door-lock-v3": "the expert pushes the lock twice in half its episodes (push → reach → push): in order on 50%",
+    "door-open-v3": "reach → pull → goal tried: the expert re-reaches the handle in 1 of 4 episodes (75% in order)",
+    "hammer-v3": "success is the nail's joint (NailSlideJoint > 0.09), which the observation does not hold",
+    "handle-pull-v3": "reach → push → goal tried: in order on 75% (one episode re-reaches after a push)",
+    "lever-pull-v3": "reach → push → goal tried: the lift is often labelled reach, in order on 25%",
+    "peg-insert-side-v3": "not attempted yet (success scales y, z by 2)",
+    "peg-unplug-side-v3": "reach → grasp → move tried: the pull is never labelled move (grip point off), not fixed yet",
+    "soccer-v3": "the expert pushes the ball, not grasps it, and succeeds in half its episodes: not done yet",
+    "stick-pull-v3": "not attempted yet (tool use: the stick pulls the thermos)",
+    "stick-push-v3": "not attempted yet (tool use: the stick pushes the thermos)",
+}
+
+
+def pct(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--expert", type=int, default=10, help="expert episodes per task")
+    p.add_argument("--random", type=int, default=4, help="random episodes per task")
+    args = p.parse_args()
+    shipped = set(known_tasks())
+    rows, passed, t0 = [], 0, time.time()
+    for env in sorted(metaworld.ALL_V3_ENVIRONMENTS):
+        if env not in shipped:
+            rows.append(f"| {env} | — | — | — | — | — | — | — | no spec: {NO_SPEC.get(env, 'not attempted yet')} |")
+            continue
+        spec = load_task(env)
+        v = validate_spec(spec, args.expert, args.random)
+        passed += v.passed
+        g = v.goal
+        within100 = pct(v.expert_success_within(PAPER_EPISODE_STEPS))
+        success = pct(v.expert_success_rate) + (
+            f" ({within100} in 100)" if v.episode_steps != PAPER_EPISODE_STEPS else ""
+        )
+        motions = " → ".join(v.motions)
+        status = "pass" if v.passed else "FAIL: " + "; ".join(v.failures())
+        rows.append(
+            f"| {env} | {motions} | {v.episode_steps} | {success} | {pct(v.in_order)} ({pct(v.in_order_strict)}) "
+            f"| {100 * g.agreement:.1f}% | {100 * g.precision:.1f}% / {100 * g.recall:.1f}% "
+            f"| {pct(v.random_unwanted)} | {status} |"
+        )
+    print(
+        f"{len(shipped)} of {len(metaworld.ALL_V3_ENVIRONMENTS)} tasks have a spec; {passed} pass on "
+        f"{args.expert} expert and {args.random} random episodes each ({time.time() - t0:.0f} s).\n"
+    )
+    print(
+        "| task | motions | steps | expert success | in order (whole episode) | goal agreement "
+        "| precision / recall | random unwanted | status |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    print("\n".join(rows))
+
+
+if __name__ == "__main__":
+    main()
