@@ -83,6 +83,15 @@ def test_compiled_updates_match_eager_updates() -> None:
     for te, tc in zip(all_state_tensors(eager), all_state_tensors(compiled), strict=True):
         torch.testing.assert_close(tc, te, rtol=1e-4, atol=1e-5)
     assert "compile_s" not in me
+    # a second compiled agent in the same process reuses the graphs, with its own weights
+    eager2 = DDPGAgent(6, 2, SMALL, seed=1)
+    compiled2 = DDPGAgent(6, 2, DDPGConfig(**{**SMALL.to_dict(), "compile": True}), seed=1)
+    for step, b in enumerate(batches(2, seed=3)):
+        me, mc = eager2.update(b, step), compiled2.update(b, step)
+        for key in me:
+            assert mc[key] == pytest.approx(me[key], rel=1e-4, abs=1e-5), key
+    for te, tc in zip(all_state_tensors(eager2), all_state_tensors(compiled2), strict=True):
+        torch.testing.assert_close(tc, te, rtol=1e-4, atol=1e-5)
 
 
 def test_a_failing_compile_warns_and_runs_eagerly(monkeypatch: pytest.MonkeyPatch) -> None:
