@@ -2,10 +2,11 @@
 
 Both do the same work: every seed's update (critic, actor, Polyak) on its own batch of
 ``--batch`` sampled from its own filled replay buffer, hidden 256, depth 2, one torch
-thread. "separate" updates N ``DDPGAgent`` s one after the other in the same process (as N
-processes sharing one core would, minus the context switches); "batched" runs the N seeds
-as one batched network. Timings alternate, ``--repeats`` times; medians and the median of
-the per-repeat ratios. Rates are seed-updates/s (N per batched update).
+thread (``--precision``, ``--compile``: the same for both). "separate" updates N
+``DDPGAgent`` s one after the other in the same process (as N processes sharing one core
+would, minus the context switches); "batched" runs the N seeds as one batched network.
+Timings alternate, ``--repeats`` times; medians and the median of the per-repeat ratios.
+Rates are seed-updates/s (N per batched update).
 
     .venv/bin/python benchmarks/bench_ddpg_seeds.py --seeds 3 --repeats 7 --updates 50
 """
@@ -45,7 +46,13 @@ def filled_buffer(n: int, seed: int) -> ReplayBuffer:
 
 
 def runners(args: argparse.Namespace) -> dict[str, Callable[[int], None]]:
-    cfg = DDPGConfig(hidden_dim=args.hidden, actor_depth=args.depth, critic_depth=args.depth)
+    cfg = DDPGConfig(
+        hidden_dim=args.hidden,
+        actor_depth=args.depth,
+        critic_depth=args.depth,
+        precision=args.precision,
+        compile=args.compile,
+    )
     seeds = list(range(args.seeds))
     buffers = [filled_buffer(args.buffer, s) for s in seeds]
     rngs = [np.random.default_rng(s) for s in seeds]
@@ -75,6 +82,8 @@ def main() -> None:
     p.add_argument("--hidden", type=int, default=256)
     p.add_argument("--depth", type=int, default=2)
     p.add_argument("--buffer", type=int, default=20_000)
+    p.add_argument("--precision", default="fp32", help="DDPGConfig.precision of both: fp32 or bf16")
+    p.add_argument("--compile", action="store_true", help="DDPGConfig.compile=True for both (compiled in the warm-up)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     runs = runners(args)
