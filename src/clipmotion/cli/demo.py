@@ -15,7 +15,7 @@ import argparse
 import time
 from pathlib import Path
 
-from clipmotion.cli.label import print_report, report
+from clipmotion.data.labelling import format_report, label_report
 from clipmotion.tasks import load_task
 
 DEMO_TRAIN = {
@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
 
     _section(f"1. Label an expert and a random episode of {task.name} with the state labeller")
     for policy in ("expert", "random"):
-        print_report(report(task, policy, episodes=1, seed=args.seed))
+        print(format_report(label_report(task, policy, episodes=1, seed=args.seed)))
         print()
 
     _section(f"2. Train DDPG for {args.steps:,} samples with the motion-state and the default reward")

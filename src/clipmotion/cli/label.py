@@ -6,8 +6,9 @@ import argparse
 import json
 
 from clipmotion.data import POLICIES, resolve_policy_name
-from clipmotion.data.labelling import goal_agreement, label_episodes, label_fractions, timeline
-from clipmotion.tasks import TaskSpec, load_task
+from clipmotion.data.labelling import format_report, label_report
+from clipmotion.envs import PAPER_EPISODE_STEPS
+from clipmotion.tasks import load_task
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=0,
         help="episode i has seed SEED+i, printed with it; --seed SEED+i --episodes 1 repeats that episode",
     )
-    p.add_argument("--episode-steps", type=int, default=100, help="steps per episode (Metaworld allows up to 500)")
+    p.add_argument(
+        "--episode-steps",
+        type=int,
+        default=PAPER_EPISODE_STEPS,
+        help="steps per episode (default: %(default)s; Metaworld allows up to 500)",
+    )
     p.add_argument(
         "--reward",
         default="motion-state",
@@ -36,74 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def report(
-    task: TaskSpec, policy: str, episodes: int, seed: int, episode_steps: int = 100, reward: str = "motion-state"
-) -> dict:
-    """The labelling run as the JSON document that ``--json`` prints."""
-    runs = label_episodes(task, policy, episodes, seed, episode_steps, reward)
-    goal = goal_agreement(task, runs)
-    return {
-        "task": {
-            "name": task.name,
-            "motions": list(task.motion_names),
-            "descriptions": list(task.descriptions),
-            "n": task.n,
-        },
-        "policy": policy,
-        "reward": reward,
-        "seed": seed,
-        "episodes": [
-            {
-                "seed": seed + i,
-                "timeline": timeline(r.labels, task),
-                "labels": r.labels.tolist(),
-                "success": r.episode.success.astype(int).tolist(),
-                "reward": [round(float(x), 6) for x in r.rewards],
-                "return": float(r.rewards.sum()),
-                "env_return": float(r.episode.env_rewards.sum()),
-                "succeeded": bool(r.episode.success.any()),
-            }
-            for i, r in enumerate(runs)
-        ],
-        "summary": {
-            "steps": goal.steps,
-            "label_fractions": label_fractions(task, runs),
-            "mean_return": float(sum(r.rewards.sum() for r in runs) / len(runs)),
-            "success_rate": float(sum(r.episode.success.any() for r in runs) / len(runs)),
-            "goal_success_agreement": goal.agreement,
-            "goal_precision": goal.precision,
-            "goal_recall": goal.recall,
-            "goal_steps": goal.goal_steps,
-            "success_steps": goal.success_steps,
-        },
-    }
-
-
-def print_report(doc: dict) -> None:
-    t, s = doc["task"], doc["summary"]
-    print(f"{t['name']} · policy {doc['policy']} · {len(doc['episodes'])} episode(s) from seed {doc['seed']}")
-    print("motions: " + " → ".join(t["motions"]))
-    for ep in doc["episodes"]:
-        mark = "success" if ep["succeeded"] else "no success"
-        print(f"  episode seed {ep['seed']}: return {ep['return']:.2f} ({mark})")
-        print(f"    {ep['timeline']}")
-        if doc["reward"] != "motion-state":
-            print(f"    {doc['reward']} per step: " + " ".join(f"{r:.2f}" for r in ep["reward"]))
-    fr = "  ".join(f"{k} {v:.0%}" for k, v in s["label_fractions"].items())
-    name = "motion" if doc["reward"] == "motion-state" else doc["reward"]
-    print(f"steps per motion: {fr}")
-    print(
-        f"mean {name} return {s['mean_return']:.2f} · success rate {s['success_rate']:.0%} · goal label vs "
-        f"Metaworld success: agreement {s['goal_success_agreement']:.1%}, precision {s['goal_precision']:.1%}, "
-        f"recall {s['goal_recall']:.1%} ({s['goal_steps']} goal / {s['success_steps']} success steps)"
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     task = load_task(args.task)
-    doc = report(task, resolve_policy_name(args.policy), args.episodes, args.seed, args.episode_steps, args.reward)
-    if args.json:
-        print(json.dumps(doc))
-    else:
-        print_report(doc)
+    policy = resolve_policy_name(args.policy)
+    doc = label_report(task, policy, args.episodes, args.seed, args.episode_steps, args.reward)
+    print(json.dumps(doc) if args.json else format_report(doc))
     return 0

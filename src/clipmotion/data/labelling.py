@@ -1,7 +1,8 @@
 """Label whole episodes with the state labeller and summarise them.
 
 Used by ``clipmotion label`` and the demo: run a policy, label every transition in one
-batched call, and compare the goal label with Metaworld's ``info["success"]``.
+batched call, and compare the goal label with Metaworld's ``info["success"]``;
+:func:`label_report` and :func:`format_report` are the report both print.
 """
 
 from __future__ import annotations
@@ -107,3 +108,75 @@ def label_fractions(task: TaskSpec, runs: list[LabelledEpisode]) -> dict[str, fl
     labels = np.concatenate([r.labels for r in runs])
     counts = np.bincount(labels, minlength=task.n + 1)
     return {task.label_name(i): float(c / labels.size) for i, c in enumerate(counts)}
+
+
+def label_report(
+    task: TaskSpec,
+    policy: str,
+    episodes: int,
+    seed: int,
+    episode_steps: int = PAPER_EPISODE_STEPS,
+    reward: str = "motion-state",
+) -> dict:
+    """A labelling run (:func:`label_episodes`) as the JSON document that ``clipmotion label --json`` prints."""
+    runs = label_episodes(task, policy, episodes, seed, episode_steps, reward)
+    goal = goal_agreement(task, runs)
+    return {
+        "task": {
+            "name": task.name,
+            "motions": list(task.motion_names),
+            "descriptions": list(task.descriptions),
+            "n": task.n,
+        },
+        "policy": policy,
+        "reward": reward,
+        "seed": seed,
+        "episodes": [
+            {
+                "seed": seed + i,
+                "timeline": timeline(r.labels, task),
+                "labels": r.labels.tolist(),
+                "success": r.episode.success.astype(int).tolist(),
+                "reward": [round(float(x), 6) for x in r.rewards],
+                "return": float(r.rewards.sum()),
+                "env_return": float(r.episode.env_rewards.sum()),
+                "succeeded": bool(r.episode.success.any()),
+            }
+            for i, r in enumerate(runs)
+        ],
+        "summary": {
+            "steps": goal.steps,
+            "label_fractions": label_fractions(task, runs),
+            "mean_return": float(sum(r.rewards.sum() for r in runs) / len(runs)),
+            "success_rate": float(sum(r.episode.success.any() for r in runs) / len(runs)),
+            "goal_success_agreement": goal.agreement,
+            "goal_precision": goal.precision,
+            "goal_recall": goal.recall,
+            "goal_steps": goal.goal_steps,
+            "success_steps": goal.success_steps,
+        },
+    }
+
+
+def format_report(doc: dict) -> str:
+    """The text ``clipmotion label`` (and the demo) prints for a :func:`label_report` document."""
+    t, s = doc["task"], doc["summary"]
+    lines = [
+        f"{t['name']} · policy {doc['policy']} · {len(doc['episodes'])} episode(s) from seed {doc['seed']}",
+        "motions: " + " → ".join(t["motions"]),
+    ]
+    for ep in doc["episodes"]:
+        mark = "success" if ep["succeeded"] else "no success"
+        lines.append(f"  episode seed {ep['seed']}: return {ep['return']:.2f} ({mark})")
+        lines.append(f"    {ep['timeline']}")
+        if doc["reward"] != "motion-state":
+            lines.append(f"    {doc['reward']} per step: " + " ".join(f"{r:.2f}" for r in ep["reward"]))
+    fr = "  ".join(f"{k} {v:.0%}" for k, v in s["label_fractions"].items())
+    name = "motion" if doc["reward"] == "motion-state" else doc["reward"]
+    lines.append(f"steps per motion: {fr}")
+    lines.append(
+        f"mean {name} return {s['mean_return']:.2f} · success rate {s['success_rate']:.0%} · goal label vs "
+        f"Metaworld success: agreement {s['goal_success_agreement']:.1%}, precision {s['goal_precision']:.1%}, "
+        f"recall {s['goal_recall']:.1%} ({s['goal_steps']} goal / {s['success_steps']} success steps)"
+    )
+    return "\n".join(lines)
