@@ -8,6 +8,7 @@ import numpy as np
 
 from clipmotion.data.policies import Policy, start_episode
 from clipmotion.envs import MetaworldEnv
+from clipmotion.envs.episode import run_episode
 
 
 @dataclass(frozen=True)
@@ -42,26 +43,18 @@ class Episode:
 
 def rollout(env: MetaworldEnv, policy: Policy, seed: int | None = None, render: bool = False) -> Episode:
     """Run ``policy`` from ``env.reset(seed=seed)`` until the episode truncates or ends."""
-    obs, _ = env.reset(seed=seed)
-    start_episode(policy)
-    observations, actions, rewards, success = [obs], [], [], []
-    frames = [env.render()] if render else None
-    done = False
-    while not done:
-        action = policy.act(obs)
-        obs, reward, terminated, truncated, info = env.step(action)
-        observations.append(obs)
-        actions.append(action)
-        rewards.append(reward)
-        success.append(bool(info["success"]))
-        if frames is not None:
-            frames.append(env.render())
-        done = terminated or truncated
+    steps = run_episode(
+        env,
+        lambda obs, _t: policy.act(obs),
+        seed=seed,
+        render_fn=env.render if render else None,
+        on_reset=lambda: start_episode(policy),
+    )
     return Episode(
-        observations=np.asarray(observations, dtype=np.float64),
-        actions=np.asarray(actions, dtype=np.float32),
-        env_rewards=np.asarray(rewards, dtype=np.float64),
-        success=np.asarray(success, dtype=bool),
+        observations=steps.observations.astype(np.float64),
+        actions=steps.actions.astype(np.float32),
+        env_rewards=steps.rewards,
+        success=steps.success,
         policy=policy.name,
-        frames=None if frames is None else np.stack(frames),
+        frames=None if steps.frames is None else np.stack(steps.frames),
     )

@@ -18,6 +18,7 @@ from PIL import Image, ImageDraw, ImageFont
 from clipmotion.data import make_policy, resolve_policy_name
 from clipmotion.data.policies import start_episode
 from clipmotion.envs import DEFAULT_CAMERA, PAPER_EPISODE_STEPS, FastRenderer, RenderConfig, make_env
+from clipmotion.envs.episode import run_episode
 from clipmotion.files import atomic_path
 from clipmotion.rewards import MotionLabeller, RewardModel, Transitions
 from clipmotion.tasks import TaskSpec
@@ -53,31 +54,26 @@ def record(
     if image_model is not None:
         config: RenderConfig = image_model.render_config  # type: ignore[attr-defined]
         model_renderer = FastRenderer(env.sim.model, config)
+
+    def render() -> tuple[np.ndarray, np.ndarray | None]:  # the display frame, then the image model's
+        return env.render(), model_renderer.render(env.sim.data) if model_renderer else None
+
     try:
-        obs, _ = env.reset(seed=seed)
-        start_episode(actor)
-        observations, frames, success = [obs], [env.render()], []
-        model_frames = [model_renderer.render(env.sim.data)] if model_renderer else []
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(actor.act(obs))
-            observations.append(obs)
-            frames.append(env.render())
-            if model_renderer:
-                model_frames.append(model_renderer.render(env.sim.data))
-            success.append(bool(info["success"]))
-            done = terminated or truncated
+        steps = run_episode(
+            env, lambda obs, _t: actor.act(obs), seed=seed, render_fn=render, on_reset=lambda: start_episode(actor)
+        )
     finally:
         if model_renderer:
             model_renderer.close()
         env.close()
-    states = np.asarray(observations)
+    frames, model_frames = zip(*steps.frames, strict=True)  # type: ignore[misc]
+    states = steps.observations
     state_labels = MotionLabeller(task).labels(states[:-1], states[1:])
     image_labels = None
     if image_model is not None:
         mf = np.stack(model_frames)
         image_labels = image_model.labels(Transitions(states[:-1], states[1:], frames=mf[:-1], next_frames=mf[1:]))
-    return AnnotatedEpisode(np.stack(frames), state_labels, image_labels, np.asarray(success))
+    return AnnotatedEpisode(np.stack(frames), state_labels, image_labels, steps.success)
 
 
 def _font(px: int) -> ImageFont.ImageFont:

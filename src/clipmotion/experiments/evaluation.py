@@ -12,6 +12,7 @@ import numpy as np
 
 from clipmotion.agents import DDPGAgent
 from clipmotion.envs import METAWORLD_HORIZON, make_env
+from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
 from clipmotion.rewards import Transitions, make_reward
 from clipmotion.tasks import TaskSpec
@@ -57,20 +58,11 @@ class Evaluator:
     def run(self, agent: DDPGAgent, step: int) -> EvalResult:
         succ, early, env_ret, motion_ret = [], [], [], []
         for i in range(self.episodes):
-            obs, _ = self.env.reset(seed=self.seed + i)
-            states, rewards, success = [obs], [], []
-            done = False
-            while not done:
-                obs, r, terminated, truncated, info = self.env.step(agent.act(obs, step, eval_mode=True))
-                states.append(obs)
-                rewards.append(r)
-                success.append(bool(info.get("success", 0)))
-                done = terminated or truncated
-            s = np.asarray(states, np.float32)[:, : self.task.obs_dim]  # without a stage one-hot
-            success_arr = np.asarray(success)
-            succ.append(success_arr.any())
-            early.append(success_arr[: self.early_steps].any())
-            env_ret.append(float(np.sum(rewards)))
+            steps = run_episode(self.env, lambda obs, _t: agent.act(obs, step, eval_mode=True), seed=self.seed + i)
+            s = steps.observations.astype(np.float32)[:, : self.task.obs_dim]  # without a stage one-hot
+            succ.append(steps.success.any())
+            early.append(steps.success[: self.early_steps].any())
+            env_ret.append(float(np.sum(steps.rewards)))
             motion_ret.append(float(self.motion_reward.rewards(Transitions(s[:-1], s[1:])).sum()))
         return EvalResult(
             success_rate=float(np.mean(succ)),

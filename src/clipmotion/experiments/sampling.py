@@ -18,6 +18,7 @@ import torch
 
 from clipmotion.agents import DDPGAgent, DDPGConfig
 from clipmotion.envs import make_env
+from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
 from clipmotion.experiments.rewards import build_reward
 from clipmotion.rewards import Transitions
@@ -76,7 +77,9 @@ class Worker:
     """One env and an actor-only agent; collects one episode per :meth:`collect` call."""
 
     def __init__(self, spec: WorkerSpec, worker_id: int) -> None:
-        torch.set_num_threads(spec.torch_threads)
+        """Leaves the process's torch threads alone: whoever starts the process sets them
+        (:meth:`Trainer.train <clipmotion.experiments.trainer.Trainer.train>` in-process,
+        :class:`RayWorker` in a Ray actor)."""
         self.spec, self.worker_id = spec, worker_id
         env = make_env(
             spec.task, episode_steps=spec.episode_steps, render=spec.render, seed=_derived_seed(spec.seed, worker_id, 1)
@@ -100,41 +103,34 @@ class Worker:
         """One episode: uniform random actions when ``actor_state`` is None, else π + noise."""
         if actor_state is not None:
             self.policy.load_actor_state(actor_state)
-        render = self.reward_model is not None
-        obs, _ = self.env.reset(seed=int(self.rng.integers(2**31)))
-        observations, actions, env_rewards, terms, truncs, success = [obs], [], [], [], [], []
-        frames = [self.env.render()] if render else None
-        done = False
-        low, high = self.env.action_space.low, self.env.action_space.high
-        while not done:
-            if actor_state is None:
-                action = self.rng.uniform(low, high).astype(np.float32)
-            else:
-                action = self.policy.act(obs, step + len(actions), eval_mode=False)
-            obs, r, terminated, truncated, info = self.env.step(action)
-            observations.append(obs)
-            actions.append(action)
-            env_rewards.append(r)
-            terms.append(terminated)
-            truncs.append(truncated)
-            success.append(bool(info.get("success", 0)))
-            if frames is not None:
-                frames.append(self.env.render())
-            done = terminated or truncated
-        states = np.asarray(observations, dtype=np.float32)
+        seed = int(self.rng.integers(2**31))  # drawn before the episode's random actions, from the same rng
+        if actor_state is None:
+            low, high = self.env.action_space.low, self.env.action_space.high
+
+            def act(_obs: np.ndarray, _t: int) -> np.ndarray:
+                return self.rng.uniform(low, high).astype(np.float32)
+        else:
+
+            def act(obs: np.ndarray, t: int) -> np.ndarray:
+                return self.policy.act(obs, step + t, eval_mode=False)
+
+        render_fn = None if self.reward_model is None else self.env.render
+        steps = run_episode(self.env, act, seed=seed, render_fn=render_fn)
+        states = steps.observations.astype(np.float32)
+        env_reward = steps.rewards.astype(np.float32)
         reward = None
-        if render:
-            imgs = np.stack(frames)  # (T+1, H, W, 3)
-            batch = Transitions(states[:-1], states[1:], np.asarray(env_rewards, np.float32), imgs[:-1], imgs[1:])
+        if self.reward_model is not None:
+            imgs = np.stack(steps.frames)  # (T+1, H, W, 3)
+            batch = Transitions(states[:-1], states[1:], env_reward, imgs[:-1], imgs[1:])
             reward = np.asarray(self.reward_model.rewards(batch), dtype=np.float32)
         return EpisodeData(
             obs=states[:-1],
-            action=np.asarray(actions, np.float32),
+            action=steps.actions.astype(np.float32),
             next_obs=states[1:],
-            env_reward=np.asarray(env_rewards, np.float32),
-            terminated=np.asarray(terms, bool),
-            truncated=np.asarray(truncs, bool),
-            success=np.asarray(success, bool),
+            env_reward=env_reward,
+            terminated=steps.terminated,
+            truncated=steps.truncated,
+            success=steps.success,
             reward=reward,
             worker=self.worker_id,
         )
@@ -149,6 +145,14 @@ class Worker:
 
     def close(self) -> None:
         self.env.close()
+
+
+class RayWorker(Worker):
+    """A :class:`Worker` as the whole of a Ray actor process: sets that process's torch threads first."""
+
+    def __init__(self, spec: WorkerSpec, worker_id: int) -> None:
+        torch.set_num_threads(spec.torch_threads)
+        super().__init__(spec, worker_id)
 
 
 class InProcessSampler:
@@ -189,7 +193,7 @@ class RaySampler:
             ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
         total = ray.cluster_resources().get("CPU", 1.0)
         per_actor = min(1.0, total / workers)
-        remote = ray.remote(Worker).options(num_cpus=per_actor)
+        remote = ray.remote(RayWorker).options(num_cpus=per_actor)
         self.actors = [remote.remote(spec, i) for i in range(workers)]
         ray.get([a.get_state.remote() for a in self.actors])  # fail here, not later, if a worker cannot start
 
