@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from clipmotion.experiments.run_dir import MetricsError, read_metrics
+from clipmotion.files import atomic_write
 
 SUCCESS_METRICS = ("success_rate", "success_rate_early")
 """``metrics.csv`` columns a report can plot: success at the 500-step horizon, or within 100."""
@@ -659,7 +660,9 @@ def write_report(
     """Write ``REPORT.md`` and its PNGs into ``out`` (default: ``root``); returns the report path.
 
     The same runs, ``seed`` and ``reps`` give the same tables (the regeneration test of
-    ``results/`` relies on it).
+    ``results/`` relies on it): the one generator is drawn from in a fixed order — the
+    groups' statistics, the aggregates, the improvements, the profiles, then the final
+    success table.
     """
     root = Path(root)
     out = Path(out) if out else root
@@ -677,18 +680,50 @@ def write_report(
     profs = profiles(groups, rng, reps)
     prof_png = plot_profiles(profs, out)
 
-    tasks = sorted({s.task for s in stats})
-    rewards = _order({s.reward for s in stats})
-    label = {r: REWARD_LABEL.get(r, r) for r in rewards}
-    by = {(s.task, s.reward): s for s in stats}
-    header = ["| task | " + " | ".join(label[r] for r in rewards) + " |", "|---|" + "---|" * len(rewards)]
+    table = _Table(stats)
     lines = [
+        *_intro_lines(root, metric, stats, seed, reps),
+        *_improvement_lines(gains),
+        *_curve_lines(curves_png),
+        *_final_lines(table, rng, reps),
+        *_reach_lines(table),
+        *_published_lines(stats, anchor_dir, table),
+        *_aggregate_lines(aggs, agg_png),
+        *_profile_lines(groups, profs, prof_png),
+        *_run_lines(stats),
+    ]
+    path = out / "REPORT.md"
+    atomic_write(path, "\n".join(lines) + "\n")
+    return path
+
+
+class _Table:
+    """The (task x reward) layout the report's per-task tables share."""
+
+    def __init__(self, stats: list[GroupStats]) -> None:
+        self.tasks = sorted({s.task for s in stats})
+        self.rewards = _order({s.reward for s in stats})
+        self.label = {r: REWARD_LABEL.get(r, r) for r in self.rewards}
+        self.by = {(s.task, s.reward): s for s in stats}
+        self.header = [
+            "| task | " + " | ".join(self.label[r] for r in self.rewards) + " |",
+            "|---|" + "---|" * len(self.rewards),
+        ]
+
+
+def _intro_lines(root: Path, metric: str, stats: list[GroupStats], seed: int, reps: int) -> list[str]:
+    return [
         "# CLIP-Motion experiment report",
         "",
         f"Runs folder: `{root}` · metric: `{metric}` · {sum(len(s.seeds) for s in stats)} runs in "
         f"{len(stats)} (task, reward) groups. All intervals: 95% stratified percentile bootstrap "
         f"(rliable, {reps} replicates, seed {seed}); with one seed the interval is the point itself.",
         "",
+    ]
+
+
+def _improvement_lines(gains: list[Improvement]) -> list[str]:
+    lines = [
         "## Does a motion reward beat the default reward? (probability of improvement)",
         "",
         "P(X > Y): on a task drawn uniformly from the tasks both rewards ran, the chance that a run of X "
@@ -707,22 +742,26 @@ def write_report(
         )
     if not gains:
         lines.append("| — | — | — | — | — | no reward shares a task with the default reward |")
-    lines += [
+    return lines
+
+
+def _curve_lines(curves_png: Path) -> list[str]:
+    return [
         "",
         f"![success curves]({curves_png.name})",
         "",
         "Grey markers: the published TD-MPC2 (×) and SAC (+) evaluations from the TD-MPC2 repository, "
         "**Metaworld v2**, at their measured points only, x-axis converted from agent steps (action repeat 2) "
         "to environment samples (×2).",
-        "",
-        "## Final success rate",
-        "",
-        *header,
     ]
-    for t in tasks:
+
+
+def _final_lines(table: _Table, rng: np.random.Generator, reps: int) -> list[str]:
+    lines = ["", "## Final success rate", "", *table.header]
+    for t in table.tasks:
         cells = []
-        for r in rewards:
-            s = by.get((t, r))
+        for r in table.rewards:
+            s = table.by.get((t, r))
             if s is None:
                 cells.append("—")
             else:
@@ -730,7 +769,11 @@ def write_report(
                 n, at = len(s.seeds), _fmt_samples(s.final_samples)
                 cells.append(f"{s.final.mean():.2f} [{lo:.2f}, {hi:.2f}] (n={n}, {at})")
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
-    lines += [
+    return lines
+
+
+def _reach_lines(table: _Table) -> list[str]:
+    lines = [
         "",
         f"## Samples to reach {THRESHOLD:.0%} success, per seed",
         "",
@@ -738,31 +781,39 @@ def write_report(
         "of the samples at which they first do (a seed that never does counts as later than its last "
         "evaluation, so the median is `> budget` unless more than half get there).",
         "",
-        *header,
+        *table.header,
     ]
-    for t in tasks:
-        lines.append(f"| {t} | " + " | ".join(by[(t, r)].reach_text() if (t, r) in by else "—" for r in rewards) + " |")
-    anchor_rows = _anchor_rows(stats, anchor_dir, rewards)
-    lines += ["", "## Against the published curves at matching environment samples", ""]
+    for t in table.tasks:
+        cells = [table.by[(t, r)].reach_text() if (t, r) in table.by else "—" for r in table.rewards]
+        lines.append(f"| {t} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _published_lines(stats: list[GroupStats], anchor_dir: Path | None, table: _Table) -> list[str]:
+    anchor_rows = _anchor_rows(stats, anchor_dir, table.rewards)
+    lines = ["", "## Against the published curves at matching environment samples", ""]
     if anchor_rows:
-        lines += [
+        return lines + [
             "Seed-mean success of ours where we have an evaluation at one of their measured points "
             "(TD-MPC2 and SAC: mean of their three seeds; Metaworld v2, environment samples = agent steps × 2).",
             "",
-            "| task | env samples | " + " | ".join(label[r] for r in rewards) + " | TD-MPC2 | SAC |",
-            "|---|---|" + "---|" * (len(rewards) + 2),
+            "| task | env samples | " + " | ".join(table.label[r] for r in table.rewards) + " | TD-MPC2 | SAC |",
+            "|---|---|" + "---|" * (len(table.rewards) + 2),
             *anchor_rows,
         ]
-    else:
-        first = _first_anchor_point(anchor_dir, tasks)
-        last = max(int(s.points.max()) for s in stats)
-        lines.append(
-            f"None: their first measured point after 0 is at {_fmt_samples(first)} environment samples, "
-            f"our last evaluation at {_fmt_samples(last)}."
-            if first is not None
-            else "No published curves for these tasks."
-        )
-    lines += [
+    first = _first_anchor_point(anchor_dir, table.tasks)
+    last = max(int(s.points.max()) for s in stats)
+    lines.append(
+        f"None: their first measured point after 0 is at {_fmt_samples(first)} environment samples, "
+        f"our last evaluation at {_fmt_samples(last)}."
+        if first is not None
+        else "No published curves for these tasks."
+    )
+    return lines
+
+
+def _aggregate_lines(aggs: list[Aggregate], agg_png: Path) -> list[str]:
+    lines = [
         "",
         "## Aggregate over tasks (IQM, stratified bootstrap)",
         "",
@@ -787,7 +838,11 @@ def write_report(
             "The rewards above were run on different numbers of tasks, so their IQMs average over "
             "different task sets; compare them per task in the tables above.",
         ]
-    lines += [
+    return lines
+
+
+def _profile_lines(groups: dict[tuple[str, str], Group], profs: list[Profile], prof_png: Path) -> list[str]:
+    lines = [
         "",
         "## Performance profiles",
         "",
@@ -807,11 +862,11 @@ def write_report(
             f"| {REWARD_LABEL.get(pr.reward, pr.reward)} | {pr.runs} | {_fmt_samples(pr.samples)} | "
             f"{np.mean(f > 0):.2f} | {np.mean(f > 0.5):.2f} | {np.mean(f >= THRESHOLD):.2f} |"
         )
-    lines += ["", "## Runs", "", "| task | reward | seeds | evaluations |", "|---|---|---|---|"]
+    return lines
+
+
+def _run_lines(stats: list[GroupStats]) -> list[str]:
+    lines = ["", "## Runs", "", "| task | reward | seeds | evaluations |", "|---|---|---|---|"]
     for s in stats:
         lines.append(f"| {s.task} | {s.reward} | {', '.join(map(str, s.seeds))} | {len(s.points)} |")
-    path = out / "REPORT.md"
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)
-    return path
+    return lines

@@ -211,36 +211,19 @@ def _thresholds(f: _Fields, base: Thresholds, keys: set[str]) -> Thresholds:
 
 
 def parse_spec(data: Mapping[str, Any], source: str) -> TaskSpec:
-    """Validate a parsed TOML document and build the :class:`TaskSpec`."""
+    """Validate a parsed TOML document and build the :class:`TaskSpec`.
+
+    The tables are checked in the order of the file's usual layout (top level, gripper,
+    entities, thresholds, motions, goal); the first bad field is the one reported.
+    """
     top = _Fields(data, "", source)
     top.only({"name", "env", "summary", "obs_dim", "gripper", "entities", "thresholds", "motions", "goal"})
     name = top.string("name")
     obs_dim = int(top.get("obs_dim", int, "an integer", 39))
     if obs_dim < 3:
         raise top.fail("obs_dim", "an integer >= 3", obs_dim)
-
-    g = _Fields(top.get("gripper", dict, "a table [gripper]"), "gripper", source)
-    g.only({"position", "openness", "offset"})
-    g_start, g_stop = g.span("position", obs_dim)
-    openness = g.get("openness", int, "an observation index")
-    if not 0 <= openness < obs_dim:
-        raise g.fail("openness", f"an observation index in 0..{obs_dim - 1}", openness)
-    gripper = GripperBinding(g_start, g_stop, openness, g.vector3("offset", [0.0, 0.0, 0.0]))
-
-    ent_table = top.get("entities", dict, "a table of [entities.NAME] tables")
-    if not ent_table:
-        raise top.fail("entities", "at least one entity", ent_table)
-    entities: dict[str, EntityBinding] = {}
-    for ename, etable in ent_table.items():
-        if not isinstance(etable, dict):
-            raise SpecError(f"{source}: field 'entities.{ename}': expected a table, found {etable!r}")
-        e = _Fields(etable, f"entities.{ename}", source)
-        e.only({"position", "grip_offset", "text"})
-        start, stop = e.span("position", obs_dim)
-        entities[ename] = EntityBinding(
-            ename, start, stop, e.vector3("grip_offset", [0.0, 0.0, 0.0]), e.string("text", ename)
-        )
-
+    gripper = _gripper(top, obs_dim)
+    entities = _entities(top, obs_dim)
     base = _thresholds(
         _Fields(top.get("thresholds", dict, "a table [thresholds]", {}), "thresholds", source),
         Thresholds(),
@@ -248,57 +231,8 @@ def parse_spec(data: Mapping[str, Any], source: str) -> TaskSpec:
     )
     if "thresholds" in data:
         _Fields(data["thresholds"], "thresholds", source).only(set(Thresholds.names()))
-
-    def entity(f: _Fields, key: str) -> str:
-        value = f.string(key)
-        if value not in entities:
-            raise f.fail(key, f"an entity name, one of {sorted(entities)}", value)
-        return value
-
-    motion_list = top.get("motions", list, "a list of [[motions]] tables")
-    if not motion_list:
-        raise top.fail("motions", "at least one [[motions]] entry", motion_list)
-    motions: list[Motion] = []
-    for i, mtable in enumerate(motion_list):
-        if not isinstance(mtable, dict):
-            raise SpecError(f"{source}: field 'motions[{i}]': expected a table, found {mtable!r}")
-        m = _Fields(mtable, f"motions[{i}]", source)
-        m.only({"motion", "object", "target", *Thresholds.names()})
-        kind = m.string("motion")
-        if kind not in KINDS:
-            raise m.fail("motion", f"one of {sorted(KINDS)}", kind)
-        obj = entity(m, "object")
-        target = entity(m, "target") if KINDS[kind].needs_target else None
-        if not KINDS[kind].needs_target and "target" in mtable:
-            raise m.fail("target", f"no target ('{kind}' takes only an object)", mtable["target"])
-        if KINDS[kind].needs_target and target == obj:
-            raise m.fail("target", "an entity other than the object", target)
-        motions.append(
-            Motion(
-                kind=kind,
-                object=obj,
-                target=target,
-                object_text=entities[obj].text,
-                target_text=entities[target].text if target else "",
-                thresholds=_thresholds(m, base, set(Thresholds.names())),
-            )
-        )
-
-    gt = _Fields(top.get("goal", dict, "a table [goal]"), "goal", source)
-    gt.only({"object", "target", "within", "axes", "text", "offset"})
-    axes = gt.string("axes", "xyz")
-    within = gt.number("within")
-    goal_object, goal_target = entity(gt, "object"), entity(gt, "target")
-    if goal_target == goal_object:
-        raise gt.fail("target", "an entity other than the object", goal_target)
-    offset = gt.vector3("offset", [0.0, 0.0, 0.0])
-    try:
-        goal = GoalState(goal_object, goal_target, within, axes, gt.string("text"), offset)
-    except ValueError as e:
-        if isinstance(e, SpecError):
-            raise
-        raise SpecError(f"{source}: table 'goal': {e}") from None
-
+    motions = _motions(top, entities, base)
+    goal = _goal(top, entities)
     return TaskSpec(
         name=name,
         env_name=top.string("env", name),
@@ -306,10 +240,93 @@ def parse_spec(data: Mapping[str, Any], source: str) -> TaskSpec:
         obs_dim=obs_dim,
         gripper=gripper,
         entities=entities,
-        motions=tuple(motions),
+        motions=motions,
         goal=goal,
         source=source,
     )
+
+
+def _gripper(top: _Fields, obs_dim: int) -> GripperBinding:
+    g = _Fields(top.get("gripper", dict, "a table [gripper]"), "gripper", top.source)
+    g.only({"position", "openness", "offset"})
+    g_start, g_stop = g.span("position", obs_dim)
+    openness = g.get("openness", int, "an observation index")
+    if not 0 <= openness < obs_dim:
+        raise g.fail("openness", f"an observation index in 0..{obs_dim - 1}", openness)
+    return GripperBinding(g_start, g_stop, openness, g.vector3("offset", [0.0, 0.0, 0.0]))
+
+
+def _entities(top: _Fields, obs_dim: int) -> dict[str, EntityBinding]:
+    ent_table = top.get("entities", dict, "a table of [entities.NAME] tables")
+    if not ent_table:
+        raise top.fail("entities", "at least one entity", ent_table)
+    entities: dict[str, EntityBinding] = {}
+    for ename, etable in ent_table.items():
+        if not isinstance(etable, dict):
+            raise SpecError(f"{top.source}: field 'entities.{ename}': expected a table, found {etable!r}")
+        e = _Fields(etable, f"entities.{ename}", top.source)
+        e.only({"position", "grip_offset", "text"})
+        start, stop = e.span("position", obs_dim)
+        entities[ename] = EntityBinding(
+            ename, start, stop, e.vector3("grip_offset", [0.0, 0.0, 0.0]), e.string("text", ename)
+        )
+    return entities
+
+
+def _entity(f: _Fields, key: str, entities: Mapping[str, EntityBinding]) -> str:
+    """The entity name in field ``key``; it must be one of ``entities``."""
+    value = f.string(key)
+    if value not in entities:
+        raise f.fail(key, f"an entity name, one of {sorted(entities)}", value)
+    return value
+
+
+def _motions(top: _Fields, entities: Mapping[str, EntityBinding], base: Thresholds) -> tuple[Motion, ...]:
+    motion_list = top.get("motions", list, "a list of [[motions]] tables")
+    if not motion_list:
+        raise top.fail("motions", "at least one [[motions]] entry", motion_list)
+    return tuple(_motion(i, mtable, top.source, entities, base) for i, mtable in enumerate(motion_list))
+
+
+def _motion(i: int, mtable: Any, source: str, entities: Mapping[str, EntityBinding], base: Thresholds) -> Motion:
+    if not isinstance(mtable, dict):
+        raise SpecError(f"{source}: field 'motions[{i}]': expected a table, found {mtable!r}")
+    m = _Fields(mtable, f"motions[{i}]", source)
+    m.only({"motion", "object", "target", *Thresholds.names()})
+    kind = m.string("motion")
+    if kind not in KINDS:
+        raise m.fail("motion", f"one of {sorted(KINDS)}", kind)
+    obj = _entity(m, "object", entities)
+    target = _entity(m, "target", entities) if KINDS[kind].needs_target else None
+    if not KINDS[kind].needs_target and "target" in mtable:
+        raise m.fail("target", f"no target ('{kind}' takes only an object)", mtable["target"])
+    if KINDS[kind].needs_target and target == obj:
+        raise m.fail("target", "an entity other than the object", target)
+    return Motion(
+        kind=kind,
+        object=obj,
+        target=target,
+        object_text=entities[obj].text,
+        target_text=entities[target].text if target else "",
+        thresholds=_thresholds(m, base, set(Thresholds.names())),
+    )
+
+
+def _goal(top: _Fields, entities: Mapping[str, EntityBinding]) -> GoalState:
+    gt = _Fields(top.get("goal", dict, "a table [goal]"), "goal", top.source)
+    gt.only({"object", "target", "within", "axes", "text", "offset"})
+    axes = gt.string("axes", "xyz")
+    within = gt.number("within")
+    goal_object, goal_target = _entity(gt, "object", entities), _entity(gt, "target", entities)
+    if goal_target == goal_object:
+        raise gt.fail("target", "an entity other than the object", goal_target)
+    offset = gt.vector3("offset", [0.0, 0.0, 0.0])
+    try:
+        return GoalState(goal_object, goal_target, within, axes, gt.string("text"), offset)
+    except ValueError as e:
+        if isinstance(e, SpecError):
+            raise
+        raise SpecError(f"{top.source}: table 'goal': {e}") from None
 
 
 def load_spec(path: str | Path) -> TaskSpec:
