@@ -149,6 +149,7 @@ class BatchedDDPG(DDPGAgent):
         seeds: Sequence[int] = (0, 1, 2),
         device: str | torch.device = "cpu",
     ) -> None:
+        # not DDPGAgent.__init__: the same attributes, built with a seed axis
         if len(seeds) < 1:
             raise ValueError("BatchedDDPG needs at least one seed")
         self.config = cfg = config or DDPGConfig()
