@@ -35,8 +35,8 @@ SMALL = CollectConfig(task="pick-place-v3", samples=6 * T, image_size=32, episod
 
 def shard_arrays(directory: Path) -> list[dict[str, np.ndarray]]:
     out = []
-    for entry in read_manifest(directory)["shards"]:
-        data, frames = read_shard(directory / entry["name"], frames=True)
+    for entry in read_manifest(directory).shards:
+        data, frames = read_shard(directory / entry.name, frames=True)
         out.append({"frames": frames, "observations": data.observations, "actions": data.actions,
                     "labels": data.labels, "env_rewards": data.env_rewards, "success": data.success,
                     "seed": data.episode_seed, "index": data.episode_index, "policy": np.array(data.policy)})
@@ -63,11 +63,14 @@ def small(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_manifest_records_spec_labeller_and_all_shards(small: Path) -> None:
     m = read_manifest(small)
     task = load_task("pick-place-v3")
-    assert m["labeller_version"] == LABELLER_VERSION and m["spec_sha256"] == sha256(spec_text(task))
-    assert m["spec_toml"] == spec_text(task)
-    assert m["config"] == SMALL.identity()
-    assert [e["name"] for e in m["shards"]] == ["shard-00000.h5", "shard-00001.h5", "shard-00002.h5"]
-    assert all(e["status"] == "complete" and e["transitions"] == 2 * T for e in m["shards"])
+    assert m.labeller_version == LABELLER_VERSION and m.spec_sha256 == sha256(spec_text(task))
+    assert m.spec_toml == spec_text(task)
+    assert m.config == SMALL.identity()
+    assert (m.camera, m.image_size, m.requested_samples) == (SMALL.camera, 32, 6 * T)
+    assert [e.name for e in m.shards] == ["shard-00000.h5", "shard-00001.h5", "shard-00002.h5"]
+    assert all(e.status == "complete" and e.transitions == 2 * T for e in m.shards)
+    on_disk = json.loads((small / MANIFEST).read_text())
+    assert m.to_dict() == on_disk and list(m.to_dict()) == list(on_disk)  # the typed manifest writes what it read
     assert not list(small.glob(".*tmp"))
     data, _ = read_shard(small / "shard-00001.h5")
     assert data.attrs["labeller_version"] == LABELLER_VERSION and data.attrs["image_size"] == 32
@@ -122,7 +125,7 @@ def test_same_seed_same_dataset_and_resume_after_interruption(small: Path, tmp_p
         collect(SMALL, tmp_path, progress=False)
     monkeypatch.undo()
     m = read_manifest(tmp_path)
-    assert [e["status"] for e in m["shards"]] == ["complete", "pending", "pending"]
+    assert [e.status for e in m.shards] == ["complete", "pending", "pending"]
     assert sorted(p.name for p in tmp_path.iterdir()) == [MANIFEST, "shard-00000.h5"]
     (tmp_path / "shard-00001.h5").write_bytes(b"half written")  # say a crashed non-atomic writer left this
     with pytest.warns(UserWarning, match=r"shard-00001\.h5: the manifest says this shard is incomplete; skipping"):

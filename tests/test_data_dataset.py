@@ -14,10 +14,13 @@ from torch.utils.data import DataLoader
 from clipmotion.data.dataset import (
     MANIFEST,
     EpisodeRecord,
+    Manifest,
     PairDataset,
     PairSample,
     ShardError,
     complete_shards,
+    episode_split,
+    read_manifest,
     read_shard,
     spec_text,
     write_shard,
@@ -172,6 +175,49 @@ def test_shard_the_manifest_calls_incomplete_is_skipped_with_a_warning(fake: tup
     assert any("1 of 3 shards are not complete" in m for m in messages)
     assert sorted(set(ds._episode.tolist())) == [0, 1, 5]
     assert len(ds) == sum(len(eps[i].actions) for i in (0, 1, 5))
+
+
+def test_a_hand_written_manifest_without_the_optional_fields_loads_and_writes_back_unchanged(
+    fake: tuple[Path, list[EpisodeRecord]],
+) -> None:
+    directory, _ = fake
+    doc = json.loads((directory / MANIFEST).read_text())
+    m = read_manifest(directory)
+    assert (m.camera, m.image_size, m.env_name, m.requested_samples, m.render_camera) == (None,) * 5
+    assert [s.name for s in m.shards] == ["shard-00000.h5", "shard-00001.h5", "shard-00002.h5"]
+    assert m.task_spec(directory).name == TASK.name
+    assert m.to_dict() == doc  # (in the dataclass's key order, which is the order collect writes)
+    doc["camera_note"] = "a key of another version"
+    assert Manifest.from_dict(doc, "m.json").to_dict() == doc  # unknown keys are kept
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.pop("spec_toml"), "m.json: the manifest has no field 'spec_toml'"),
+        (lambda d: d.update(label_names="reach"), "m.json: field 'label_names': expected a list of strings"),
+        (lambda d: d.update(camera=3), "m.json: field 'camera': expected a camera name, found 3"),
+        (lambda d: d["shards"][0].pop("bytes"), "m.json: a shard entry has no 'bytes'"),
+        (lambda d: d["shards"][0].update(status="done"), "status 'done', expected one of"),
+        (lambda d: d.update(format="clipmotion-pairs/0"), "manifest format is 'clipmotion-pairs/0'"),
+    ],
+)
+def test_a_bad_manifest_field_is_named(fake: tuple[Path, list[EpisodeRecord]], change, message: str) -> None:
+    directory, _ = fake
+    doc = json.loads((directory / MANIFEST).read_text())
+    change(doc)
+    with pytest.raises(ShardError, match=re.escape(message)):
+        Manifest.from_dict(doc, "m.json")
+
+
+@pytest.mark.parametrize("split", ["train", "val", "all"])
+def test_episode_split_is_the_split_pair_dataset_makes(fake: tuple[Path, list[EpisodeRecord]], split: str) -> None:
+    directory, _ = fake
+    for seed in range(4):
+        got = episode_split(directory, split, val_fraction=0.34, seed=seed)
+        want = PairDataset(directory, split=split, val_fraction=0.34, seed=seed)
+        np.testing.assert_array_equal(got.episodes, want.episodes)
+        assert got.task == want.task and got.shards == want.shards
 
 
 def test_missing_shard_and_missing_manifest(fake: tuple[Path, list[EpisodeRecord]], tmp_path: Path) -> None:

@@ -52,11 +52,11 @@ def test_ray_backend_collects_the_same_dataset(local_ray, tmp_path: Path) -> Non
     assert (tmp_path / "died").exists()
     assert (result.transitions, result.episodes, result.shards, result.failed) == (80, 4, 4, [])
     manifest = read_manifest(tmp_path / "ray")
-    assert [e["status"] for e in manifest["shards"]] == ["complete"] * 4
+    assert [e.status for e in manifest.shards] == ["complete"] * 4
     collect(CONFIG, tmp_path / "local", progress=False)
-    for entry in manifest["shards"]:
-        a, fa = read_shard(tmp_path / "ray" / entry["name"], frames=True)
-        b, fb = read_shard(tmp_path / "local" / entry["name"], frames=True)
+    for entry in manifest.shards:
+        a, fa = read_shard(tmp_path / "ray" / entry.name, frames=True)
+        b, fb = read_shard(tmp_path / "local" / entry.name, frames=True)
         np.testing.assert_array_equal(fa, fb)
         np.testing.assert_array_equal(a.observations, b.observations)
         np.testing.assert_array_equal(a.labels, b.labels)

@@ -20,12 +20,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def format_summary(s) -> str:  # noqa: ANN001  (a DatasetSummary)
     m = s.manifest
-    c = m["config"]
+    c = m.config
     lines = [
-        f"dataset {s.directory}  ({m['format']})",
-        f"task {m['task']} · image {m['image_size']}x{m['image_size']} camera {m['camera']} · "
+        f"dataset {s.directory}  ({m.format})",
+        f"task {m.task} · image {m.image_size}x{m.image_size} camera {m.camera} · "
         f"{c['episode_steps']} steps/episode · seed {c['seed']}",
-        f"labels by {m['labeller_version']} from spec sha256 {m['spec_sha256'][:12]}",
+        f"labels by {m.labeller_version} from spec sha256 {m.spec_sha256[:12]}",
         f"policy mix {c['policy_mix']} (noisy: sigma {c['noise_sigma']}, random prob {c['noise_random_prob']})",
         f"{s.transitions} transitions · {s.episodes} episodes · {s.frames} frames · {s.shards} shards"
         + (f" ({s.skipped_shards} incomplete, skipped)" if s.skipped_shards else ""),

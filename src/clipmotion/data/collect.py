@@ -26,7 +26,7 @@ import os
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -36,6 +36,7 @@ from clipmotion.data.dataset import (
     FORMAT,
     MANIFEST,
     EpisodeRecord,
+    Manifest,
     ShardError,
     ShardInfo,
     read_manifest,
@@ -226,50 +227,49 @@ class CollectResult:
     failed: list[str] = field(default_factory=list)
 
 
-def _new_manifest(config: CollectConfig, task: TaskSpec) -> dict[str, Any]:
+def _new_manifest(config: CollectConfig, task: TaskSpec) -> Manifest:
     from clipmotion import __version__
 
     text = spec_text(task)
-    return {
-        "format": FORMAT,
-        "clipmotion_version": __version__,
-        "config": config.identity(),
-        "task": task.name,
-        "env_name": task.env_name,
-        "spec_toml": text,
-        "spec_sha256": sha256(text),
-        "labeller_version": LABELLER_VERSION,
-        "label_names": [task.label_name(i) for i in range(task.n + 1)],
-        "image_size": config.image_size,
-        "camera": config.camera,
-        "policy_shares": config.mix.shares,
-        "requested_samples": config.samples,
-        "shards": [],
-    }
+    return Manifest(
+        format=FORMAT,
+        clipmotion_version=__version__,
+        config=config.identity(),
+        task=task.name,
+        env_name=task.env_name,
+        spec_toml=text,
+        spec_sha256=sha256(text),
+        labeller_version=LABELLER_VERSION,
+        label_names=tuple(task.label_name(i) for i in range(task.n + 1)),
+        image_size=config.image_size,
+        camera=config.camera,
+        policy_shares=config.mix.shares,
+        requested_samples=config.samples,
+    )
 
 
-def _check_resume(manifest: dict[str, Any], config: CollectConfig, task: TaskSpec, path: Path) -> None:
-    old, new = manifest.get("config", {}), config.identity()
+def _check_resume(manifest: Manifest, config: CollectConfig, task: TaskSpec, path: Path) -> None:
+    old, new = manifest.config, config.identity()
     diff = {k: (old.get(k), v) for k, v in new.items() if old.get(k) != v}
     if diff:
         shown = ", ".join(f"{k}: {a!r} there, {b!r} now" for k, (a, b) in diff.items())
         raise ValueError(f"{path} holds a dataset collected with other settings ({shown}); use another --out")
     for key, now in (("spec_sha256", sha256(spec_text(task))), ("labeller_version", LABELLER_VERSION)):
-        if manifest.get(key) != now:
-            raise ValueError(f"{path}: dataset {key} {manifest.get(key)!r} differs from the current {now!r}; "
+        if getattr(manifest, key) != now:
+            raise ValueError(f"{path}: dataset {key} {getattr(manifest, key)!r} differs from the current {now!r}; "
                              "its labels would mix two labellers; use another --out")
 
 
-def _done_shards(out: Path, manifest: dict[str, Any], plans: list[ShardPlan]) -> dict[str, dict[str, Any]]:
+def _done_shards(out: Path, manifest: Manifest, plans: list[ShardPlan]) -> dict[str, ShardInfo]:
     """Shards already collected that match the plan; adopts whole files the manifest missed."""
-    entries = {e["name"]: e for e in manifest["shards"]}
+    entries = {e.name: e for e in manifest.shards}
     done = {}
     for p in plans:
         path, entry = out / p.name, entries.get(p.name)
         if not path.is_file():
             continue
-        if entry and entry.get("status") == "complete" and entry["bytes"] == path.stat().st_size \
-                and entry["episodes"] == p.episodes and entry["first_episode"] == p.first_episode:
+        if entry and entry.status == "complete" and entry.bytes == path.stat().st_size \
+                and entry.episodes == p.episodes and entry.first_episode == p.first_episode:
             done[p.name] = entry
             continue
         try:  # renamed into place but the driver stopped before recording it
@@ -278,8 +278,7 @@ def _done_shards(out: Path, manifest: dict[str, Any], plans: list[ShardPlan]) ->
             warnings.warn(f"{e}; collecting it again", stacklevel=3)
             continue
         if len(data.length) == p.episodes and int(data.episode_index[0]) == p.first_episode:
-            done[p.name] = ShardInfo(p.name, p.first_episode, p.episodes, data.transitions,
-                                     path.stat().st_size).to_json()
+            done[p.name] = ShardInfo(p.name, p.first_episode, p.episodes, data.transitions, path.stat().st_size)
     return done
 
 
@@ -305,23 +304,23 @@ def collect(
     plans = plan_shards(config)
     done = _done_shards(out, manifest, plans)
     todo = [p for p in plans if p.name not in done]
-    entries = {e["name"]: e for e in manifest["shards"]}
+    entries = {e.name: e for e in manifest.shards}
     entries.update(done)
     for p in todo:
-        entries[p.name] = {**ShardInfo(p.name, p.first_episode, p.episodes, 0, 0, status="pending").to_json()}
-    manifest["requested_samples"] = max(config.samples, manifest.get("requested_samples", 0))
+        entries[p.name] = ShardInfo(p.name, p.first_episode, p.episodes, 0, 0, status="pending")
+    manifest = replace(manifest, requested_samples=max(config.samples, manifest.requested_samples or 0))
 
     def save() -> None:
-        manifest["shards"] = sorted(entries.values(), key=lambda e: e["first_episode"])
-        atomic_write_json(out / MANIFEST, manifest)
+        shards = tuple(sorted(entries.values(), key=lambda e: e.first_episode))
+        atomic_write_json(out / MANIFEST, replace(manifest, shards=shards).to_dict())
 
     def finished(info: ShardInfo) -> None:
-        entries[info.name] = info.to_json()
+        entries[info.name] = info
         save()
 
     save()
     total = sum(p.episodes for p in plans) * config.episode_steps
-    have = sum(e["transitions"] for e in done.values())
+    have = sum(e.transitions for e in done.values())
     bar = _bar(total, have, f"collect {task.name}", progress)
     failed: list[str] = []
     try:
@@ -356,7 +355,7 @@ def _check_backend(config: CollectConfig, workers: int, backend: str) -> None:
         raise ValueError(f"unknown camera {config.camera!r}")
 
 
-def _open_manifest(out: Path, config: CollectConfig, task: TaskSpec) -> dict[str, Any]:
+def _open_manifest(out: Path, config: CollectConfig, task: TaskSpec) -> Manifest:
     """The manifest of the dataset in ``out`` (checked against ``config``), or a new one; removes
     the temporary files of writers that died."""
     out.mkdir(parents=True, exist_ok=True)
@@ -370,17 +369,17 @@ def _open_manifest(out: Path, config: CollectConfig, task: TaskSpec) -> dict[str
     return manifest
 
 
-def _result(out: Path, entries: dict[str, dict[str, Any]], plans: list[ShardPlan], todo: list[ShardPlan],
+def _result(out: Path, entries: dict[str, ShardInfo], plans: list[ShardPlan], todo: list[ShardPlan],
             failed: list[str], seconds: float) -> CollectResult:  # fmt: skip
     planned, collected = {p.name for p in plans}, {p.name for p in todo}
-    complete = [e for e in entries.values() if e["status"] == "complete" and e["name"] in planned]
+    complete = [e for e in entries.values() if e.status == "complete" and e.name in planned]
     return CollectResult(
         directory=out,
-        transitions=sum(e["transitions"] for e in complete),
-        episodes=sum(e["episodes"] for e in complete),
+        transitions=sum(e.transitions for e in complete),
+        episodes=sum(e.episodes for e in complete),
         shards=len(complete),
         collected_shards=len(todo) - len(failed),
-        collected_transitions=sum(e["transitions"] for e in complete if e["name"] in collected),
+        collected_transitions=sum(e.transitions for e in complete if e.name in collected),
         seconds=seconds,
         failed=failed,
     )

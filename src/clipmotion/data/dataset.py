@@ -53,7 +53,7 @@ import json
 import os
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal, NamedTuple
 
@@ -135,6 +135,18 @@ class EpisodeRecord:
                              f"{self.frames.dtype}")
 
 
+_SHARD_FIELDS = {"name": str, "first_episode": int, "episodes": int, "transitions": int, "bytes": int}
+SHARD_STATUSES = ("complete", "pending")
+
+
+def _expect(source: str, key: str, value: Any, kind: type | tuple[type, ...], expected: str) -> Any:
+    if isinstance(value, bool) and bool not in (kind if isinstance(kind, tuple) else (kind,)):
+        raise ShardError(f"{source}: field {key!r}: expected {expected}, found {value!r}")
+    if not isinstance(value, kind):
+        raise ShardError(f"{source}: field {key!r}: expected {expected}, found {value!r}")
+    return value
+
+
 @dataclass(frozen=True)
 class ShardInfo:
     """A finished shard, as the manifest lists it."""
@@ -148,6 +160,118 @@ class ShardInfo:
 
     def to_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
+
+    @classmethod
+    def from_json(cls, entry: Any, source: str) -> ShardInfo:
+        """One entry of the manifest's ``shards`` list, checked; an entry without a status is ``pending``."""
+        _expect(source, "shards[]", entry, dict, "a table per shard")
+        values = {}
+        for key, kind in _SHARD_FIELDS.items():
+            if key not in entry:
+                raise ShardError(f"{source}: a shard entry has no {key!r}: {entry!r}")
+            values[key] = _expect(source, f"shards[].{key}", entry[key], kind, kind.__name__)
+        status = entry.get("status", "pending")  # the reader has always treated a missing status as not complete
+        if status not in SHARD_STATUSES:
+            raise ShardError(f"{source}: shard {values['name']}: status {status!r}, expected one of {SHARD_STATUSES}")
+        return cls(**values, status=status)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Manifest:
+    """A dataset folder's ``manifest.json``: what was collected, how it is labelled, and its shards.
+
+    Fields in the order they are written; the ones with a default may be absent from old
+    or hand-written manifests (and are left out again by :meth:`to_dict` when ``None``).
+    """
+
+    format: str
+    """:data:`FORMAT`."""
+    clipmotion_version: str | None = None
+    config: dict[str, Any]
+    """The collection's :meth:`CollectConfig.identity <clipmotion.data.collect.CollectConfig.identity>`
+    (what a resumed collection must agree on)."""
+    task: str
+    env_name: str | None = None
+    spec_toml: str
+    """The task spec the labels were computed with, as TOML text."""
+    spec_sha256: str
+    labeller_version: str
+    label_names: tuple[str, ...]
+    """Label index -> name, ``unwanted`` first."""
+    image_size: int | None = None
+    camera: str | None = None
+    """The camera that rendered the frames."""
+    policy_shares: dict[str, float] | None = None
+    requested_samples: int | None = None
+    """The largest ``--samples`` any collection into this folder asked for."""
+    shards: tuple[ShardInfo, ...] = ()
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Keys this version does not know, kept so that rewriting the manifest keeps them."""
+
+    @property
+    def render_camera(self) -> str | None:
+        """The camera of the frames: the manifest's, else its collection config's."""
+        return self.camera if self.camera is not None else self.config.get("camera")
+
+    def task_spec(self, directory: str | Path) -> TaskSpec:
+        """The stored task spec, parsed (errors name ``DIR/manifest.json:spec``)."""
+        return parse_spec(_toml(self.spec_toml), source=f"{Path(directory) / MANIFEST}:spec")
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "extra" or (value is None and f.default is None):
+                continue
+            if f.name == "shards":
+                value = [s.to_json() for s in value]
+            elif f.name == "label_names":
+                value = list(value)
+            out[f.name] = value
+        return {**out, **self.extra}
+
+    @classmethod
+    def from_dict(cls, doc: Any, source: str) -> Manifest:
+        """A manifest document, checked: each known field's type, the format tag, every shard entry."""
+        _expect(source, "(top level)", doc, dict, "a JSON object")
+        if doc.get("format") != FORMAT:
+            raise ShardError(f"{source}: manifest format is {doc.get('format')!r}, expected {FORMAT!r}")
+        known = {f.name: f for f in fields(cls) if f.name != "extra"}
+        values: dict[str, Any] = {}
+        for name, f in known.items():
+            if name not in doc:
+                if f.default is MISSING and f.default_factory is MISSING:
+                    raise ShardError(f"{source}: the manifest has no field {name!r}")
+                continue
+            kind, expected = _MANIFEST_TYPES[name]
+            values[name] = _expect(source, name, doc[name], kind, expected)
+            if values[name] is None and f.default is not None:
+                raise ShardError(f"{source}: field {name!r}: expected {expected}, found None")
+        names = values["label_names"]
+        if not all(isinstance(n, str) for n in names):
+            raise ShardError(f"{source}: field 'label_names': expected a list of strings, found {names!r}")
+        values["label_names"] = tuple(names)
+        values["shards"] = tuple(ShardInfo.from_json(e, source) for e in values.get("shards", ()))
+        extra = {k: v for k, v in doc.items() if k not in known}
+        return cls(**values, extra=extra)
+
+
+_MANIFEST_TYPES: dict[str, tuple[type | tuple[type, ...], str]] = {
+    "format": (str, "a string"),
+    "clipmotion_version": ((str, type(None)), "a string"),
+    "config": (dict, "a table"),
+    "task": (str, "a task name"),
+    "env_name": ((str, type(None)), "a string"),
+    "spec_toml": (str, "TOML text"),
+    "spec_sha256": (str, "a sha256 hex digest"),
+    "labeller_version": (str, "a string"),
+    "label_names": (list, "a list of strings"),
+    "image_size": ((int, type(None)), "an integer"),
+    "camera": ((str, type(None)), "a camera name"),
+    "policy_shares": ((dict, type(None)), "a table of shares"),
+    "requested_samples": ((int, type(None)), "an integer"),
+    "shards": (list, "a list of shard entries"),
+}
 
 
 def write_shard(path: str | Path, episodes: Sequence[EpisodeRecord], meta: dict[str, Any]) -> ShardInfo:
@@ -282,7 +406,8 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def read_manifest(directory: str | Path) -> dict[str, Any]:
+def read_manifest(directory: str | Path) -> Manifest:
+    """The manifest of a dataset folder, checked (:meth:`Manifest.from_dict`)."""
     directory = Path(directory)
     path = directory / MANIFEST
     if not path.is_file():
@@ -293,12 +418,10 @@ def read_manifest(directory: str | Path) -> dict[str, Any]:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as e:
         raise ShardError(f"{path}: manifest is not valid JSON: {e}") from e
-    if doc.get("format") != FORMAT:
-        raise ShardError(f"{path}: manifest format is {doc.get('format')!r}, expected {FORMAT!r}")
-    return doc
+    return Manifest.from_dict(doc, str(path))
 
 
-def complete_shards(directory: str | Path, manifest: dict[str, Any] | None = None) -> list[Path]:
+def complete_shards(directory: str | Path, manifest: Manifest | None = None) -> list[Path]:
     """The shards the manifest lists as complete, in order; warns about the others.
 
     A shard listed ``pending`` (its collection was interrupted) is skipped with a warning;
@@ -308,19 +431,19 @@ def complete_shards(directory: str | Path, manifest: dict[str, Any] | None = Non
     directory = Path(directory)
     manifest = manifest or read_manifest(directory)
     out, listed, pending = [], set(), 0
-    for entry in sorted(manifest.get("shards", []), key=lambda e: e["first_episode"]):
-        path = directory / entry["name"]
-        listed.add(entry["name"])
-        if entry.get("status") != "complete":
+    for entry in sorted(manifest.shards, key=lambda e: e.first_episode):
+        path = directory / entry.name
+        listed.add(entry.name)
+        if entry.status != "complete":
             pending += 1
             if path.exists():
                 warnings.warn(f"{path}: the manifest says this shard is incomplete; skipping it", stacklevel=2)
             continue
         if not path.is_file():
             raise ShardError(f"{path}: the manifest lists this shard as complete but the file is missing")
-        if path.stat().st_size != entry["bytes"]:
+        if path.stat().st_size != entry.bytes:
             raise ShardError(
-                f"{path}: size {path.stat().st_size} bytes, the manifest says {entry['bytes']}: truncated or replaced"
+                f"{path}: size {path.stat().st_size} bytes, the manifest says {entry.bytes}: truncated or replaced"
             )
         out.append(path)
     for path in sorted(directory.glob(SHARD_GLOB)):
@@ -369,6 +492,34 @@ def held_out_episodes(episodes: np.ndarray, val_fraction: float, seed: int) -> s
     perm = np.random.default_rng(seed).permutation(episodes)
     n_val = 0 if val_fraction == 0 or len(episodes) < 2 else max(1, round(val_fraction * len(episodes)))
     return set(perm[:n_val].tolist())
+
+
+class EpisodeSplit(NamedTuple):
+    """The episodes of one split of a dataset folder, as :class:`PairDataset` splits them."""
+
+    manifest: Manifest
+    task: TaskSpec
+    shards: list[Path]
+    """The complete shards, in order."""
+    episodes: np.ndarray
+    """``(E,)`` sorted episode indices of the split."""
+
+
+def episode_split(
+    directory: str | Path, split: Literal["train", "val", "all"] = "train", val_fraction: float = 0.1, seed: int = 0
+) -> EpisodeSplit:
+    """Which episodes ``split`` holds, reading only the shards' small arrays (no frames, no index)."""
+    _check_dataset_args(split, val_fraction, "uint8")
+    directory = Path(directory)
+    manifest = read_manifest(directory)
+    task = manifest.task_spec(directory)
+    shards = complete_shards(directory, manifest)
+    if not shards:
+        raise ShardError(f"{directory}: the dataset has no complete shard")
+    episodes = np.unique(np.concatenate([read_shard(p)[0].episode_index for p in shards]).astype(np.int64))
+    in_val = np.isin(episodes, list(held_out_episodes(episodes, val_fraction, seed)))
+    keep = {"train": ~in_val, "val": in_val, "all": np.ones_like(in_val)}[split]
+    return EpisodeSplit(manifest, task, shards, episodes[keep])
 
 
 class _ShardIndex(NamedTuple):
@@ -435,7 +586,7 @@ class PairDataset(Dataset):
         self.manifest = read_manifest(self.directory)
         self.split, self.val_fraction, self.seed = split, val_fraction, seed
         self.dtype, self.transform = dtype, transform
-        self.task: TaskSpec = parse_spec(_toml(self.manifest["spec_toml"]), source=f"{self.directory / MANIFEST}:spec")
+        self.task: TaskSpec = self.manifest.task_spec(self.directory)
         self.label_names: tuple[str, ...] = tuple(self.task.label_name(i) for i in range(self.task.n + 1))
         self.shards = complete_shards(self.directory, self.manifest)
         if not self.shards:
@@ -542,7 +693,7 @@ class DatasetSummary:
     """Counts of a dataset folder (all complete shards), for ``clipmotion dataset info``."""
 
     directory: Path
-    manifest: dict[str, Any]
+    manifest: Manifest
     label_names: tuple[str, ...]
     shards: int
     skipped_shards: int
@@ -573,13 +724,13 @@ class DatasetSummary:
 def summarize(directory: str | Path) -> DatasetSummary:
     directory = Path(directory)
     manifest = read_manifest(directory)
-    names = tuple(manifest["label_names"])
+    names = manifest.label_names
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         shards = complete_shards(directory, manifest)
     for w in caught:
         warnings.warn(w.message, stacklevel=2)
-    skipped = sum(1 for e in manifest["shards"] if e.get("status") != "complete")
+    skipped = sum(1 for e in manifest.shards if e.status != "complete")
     label_counts = dict.fromkeys(names, 0)
     policy_counts: dict[str, int] = {}
     policy_eps: dict[str, int] = {}
