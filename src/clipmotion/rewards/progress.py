@@ -19,7 +19,9 @@ The reward, for a task with motions ``1..n-1`` and the goal state ``n``:
   the *next* label ``k + 1`` has got: ``c(d) = exp(−d / σ)`` of the distance that motion
   closes (gripper → grip point for reach and hook; half that, half the closing of the
   gripper for grasp; half gripper → grip point, half object → target for move, push,
-  pull and slide; object → target for the goal). At the goal stage ``ψ = 0``;
+  pull and slide; object → target for the goal). At the goal stage ``ψ`` stays the goal
+  object's closeness to the goal, so an agent that has reached the goal and lets it go
+  again (the drawer rolls back) loses potential and regains it by going back;
 * **reward** ``r = g · [label = n] + γ · Φ(s', k') − Φ(s, k)``.
 
 What follows from it:
@@ -187,7 +189,7 @@ class ProgressReward:
                 psi[rows] = 0.5 * grip + 0.5 * _closeness(distance(x, y), c)
             else:  # a new motion kind: no within-stage term until one is written for it
                 psi[rows] = 0.0
-        rows = stage == self.task.n - 1  # all motions done: the goal is next
+        rows = stage >= self.task.n - 1  # all motions done: the goal is next, or reached and to be held
         if rows.any():
             goal = self.task.goal
             diff = scene.positions[goal.object][rows] - scene.positions[goal.target][rows]
