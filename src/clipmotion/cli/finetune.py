@@ -14,28 +14,36 @@ from pathlib import Path
 
 from clipmotion.tasks import load_task
 
+_FROM_CONFIG = "(default: FinetuneConfig's)"
+"""Help suffix of the flags that fill a ``FinetuneConfig`` field: the default is written
+once, in the dataclass (importing it here would load torch for every CLI start)."""
+
 
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", required=True, help="a shipped task name or the path of a .toml spec")
     p.add_argument("--data", required=True, help="dataset folder written by `clipmotion collect`")
     p.add_argument("--out", required=True, help="checkpoint to write (safetensors + model card)")
-    p.add_argument("--config", default="small", help="image-model config: small or RN50-quickgelu (default small)")
+    p.add_argument("--config", dest="arch", help=f"image-model config: small or RN50-quickgelu {_FROM_CONFIG}")
     p.add_argument("--pretrained", default="auto",
                    help="open_clip tag (e.g. openai), a local weights file, or none; "
                         "auto = openai for RN50-quickgelu, none (random init) for small")
-    p.add_argument("--image-size", type=int, default=0, help="network input side (default: the config's)")
-    p.add_argument("--epochs", type=int, default=5)
-    p.add_argument("--batch-size", type=int, default=64)
-    p.add_argument("--lr", type=float, default=0.0, help="0 = 1e-3 from random init, 1e-5 from pretrained")
-    p.add_argument("--pairs-per-epoch", type=int, default=0, help="pairs drawn per epoch (0 = the training split)")
+    p.add_argument("--image-size", type=int, help=f"network input side, 0 = the config's {_FROM_CONFIG}")
+    p.add_argument("--epochs", type=int, help=_FROM_CONFIG)
+    p.add_argument("--batch-size", type=int, help=_FROM_CONFIG)
+    p.add_argument("--lr", type=float, help=f"0 = 1e-3 from random init, 1e-5 from pretrained {_FROM_CONFIG}")
+    p.add_argument("--pairs-per-epoch", type=int, help=f"pairs drawn per epoch, 0 = the training split {_FROM_CONFIG}")
     p.add_argument("--no-balance", action="store_true", help="uniform instead of class-balanced sampling")
-    p.add_argument("--val-fraction", type=float, default=0.1, help="share of episodes held out")
-    p.add_argument("--split-seed", type=int, default=0, help="seed of the episode split")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--val-fraction", type=float, default=0.1, help="share of episodes held out (default 0.1)")
+    p.add_argument("--split-seed", type=int, default=0, help="seed of the episode split (default 0)")
+    p.add_argument("--seed", type=int, help=_FROM_CONFIG)
+    p.add_argument("--threads", type=int, help=f"torch CPU threads {_FROM_CONFIG}")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help=_FROM_CONFIG)
     p.add_argument("--resume", action="store_true", help="continue from OUT.resume.pt")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
+
+
+_CONFIG_FLAGS = ("arch", "image_size", "epochs", "batch_size", "lr", "pairs_per_epoch", "seed", "threads", "device")
+"""Flags that are ``FinetuneConfig`` fields of the same name; unset ones keep the dataclass default."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,15 +61,13 @@ def run(args: argparse.Namespace) -> int:
     from clipmotion.vision.train import FinetuneConfig, finetune
 
     task = load_task(args.task)
-    arch = resolve_arch(args.config)
+    given = {k: getattr(args, k) for k in _CONFIG_FLAGS if getattr(args, k) is not None}
+    arch = resolve_arch(given.get("arch", FinetuneConfig.arch))
     pretrained = args.pretrained
     if pretrained == "auto":
         pretrained = "openai" if arch == "RN50-quickgelu" else "none"
-    config = FinetuneConfig(
-        kind=args.kind, arch=arch, image_size=args.image_size, pretrained=pretrained, epochs=args.epochs,
-        batch_size=args.batch_size, lr=args.lr, balanced=not args.no_balance, pairs_per_epoch=args.pairs_per_epoch,
-        seed=args.seed, threads=args.threads, device=args.device,
-    )
+    given.update(arch=arch, kind=args.kind, pretrained=pretrained, balanced=not args.no_balance)
+    config = FinetuneConfig(**given)
     data = Path(args.data)
     train = read_split(data, task, "train", args.val_fraction, args.split_seed)
     val = read_split(data, task, "val", args.val_fraction, args.split_seed)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from clipmotion.envs import DEFAULT_CAMERA, PAPER_EPISODE_STEPS
-from clipmotion.experiments.episode_video import annotate, record, write_video
+from clipmotion.experiments.episode_video import DISPLAY_SIZE, annotate, record, write_video
 from clipmotion.tasks import load_task
 
 
@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", help="an image-model checkpoint (motion-image): its labels are shown beside the state's")
     p.add_argument("--out", required=True, help="FILE.gif or FILE.mp4")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--size", type=int, default=256, help="display frame size in pixels")
+    p.add_argument("--size", type=int, default=DISPLAY_SIZE, help="display frame size in pixels")
     p.add_argument("--camera", default=DEFAULT_CAMERA)
     p.add_argument("--episode-steps", type=int, default=PAPER_EPISODE_STEPS)
     p.add_argument("--fps", type=int, default=10)

@@ -38,11 +38,15 @@ class AnnotatedEpisode:
     success: np.ndarray
 
 
+DISPLAY_SIZE = 256
+"""Side in pixels of the frames an annotated episode shows (not the image model's frames)."""
+
+
 def record(
     task: TaskSpec,
     policy: str,
     seed: int = 0,
-    size: int = 256,
+    size: int = DISPLAY_SIZE,
     camera: str = DEFAULT_CAMERA,
     episode_steps: int = PAPER_EPISODE_STEPS,
     image_model: RewardModel | None = None,
