@@ -1,20 +1,25 @@
 #!/usr/bin/env bash
-# One queue of 100K-sample trials: n-step N, the given tasks and rewards, seed 0.
-# Usage: results/progress-100k/run.sh N "task1 task2" "reward1 reward2"
+# Queue of 100K-sample trials: n-step N, the given tasks, rewards and seeds (default: seed 0).
+# Usage: results/progress-100k/run.sh N "task1 task2" "reward1 reward2" ["0 1 2"]
 # Each trial's config.json + metrics.csv is committed as soon as it finishes.
 set -u
-N=$1; TASKS=$2; REWARDS=$3
+N=$1; TASKS=$2; REWARDS=$3; SEEDS=${4:-0}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 OUT=results/progress-100k/n$N
 T="{\"updates_per_episode\": 25, \"warmup_samples\": 5000, \"eval_episodes\": 10, \"agent\": {\"hidden_dim\": 128, \"std_decay_samples\": 100000, \"n_step\": $N}}"
 CM=${CLIPMOTION:-$ROOT/.venv/bin/clipmotion}
-for reward in $REWARDS; do
-  for task in $TASKS; do
-    cd "$ROOT"
-    "$CM" grid --tasks "$task" --rewards "$reward" --seeds 0 --steps 100000 --eval-every 10000 --out "$OUT" --train "$T"
-    files=$(git ls-files --others --exclude-standard "$OUT" | grep -E '(config\.json|metrics\.csv|grid\.json)$')
-    if [ -n "$files" ]; then
-      for i in 1 2 3 4 5; do git add $files && git commit -q -m "results/progress-100k: $task $reward n_step=$N seed 0" -- $files && break; sleep 3; done
-    fi
+for seed in $SEEDS; do
+  for reward in $REWARDS; do
+    for task in $TASKS; do
+      cd "$ROOT"
+      "$CM" grid --tasks "$task" --rewards "$reward" --seeds "$seed" --steps 100000 --eval-every 10000 --out "$OUT" --train "$T"
+      files=$(git ls-files --others --exclude-standard "$OUT" | grep -E '(config\.json|metrics\.csv|grid\.json)$')
+      if [ -n "$files" ]; then
+        for i in 1 2 3 4 5; do
+          git add $files && git commit -q -m "results/progress-100k: $task $reward n_step=$N seed $seed" -- $files && break
+          sleep 3
+        done
+      fi
+    done
   done
 done
