@@ -23,6 +23,12 @@ from clipmotion.rewards import MotionLabeller, RewardModel, StageTracker, StateM
 from clipmotion.tasks import TaskSpec
 
 
+def with_stage_space(space: gym.spaces.Box, k: int) -> gym.spaces.Box:
+    """``space`` with ``k`` more dimensions in [0, 1] (a stage's one-hot)."""
+    low, high = np.concatenate([space.low, np.zeros(k)]), np.concatenate([space.high, np.ones(k)])
+    return gym.spaces.Box(low, high, dtype=space.dtype)
+
+
 class StageObservation(gym.Wrapper):
     """Append the one-hot of the task's stage (:class:`~clipmotion.rewards.StageTracker`).
 
@@ -41,11 +47,7 @@ class StageObservation(gym.Wrapper):
             raise ValueError("StageObservation needs a task: wrap an env from make_env or pass task=")
         self.task: TaskSpec = task
         self.tracker = StageTracker(task)
-        raw = env.observation_space
-        k = self.tracker.dim
-        self.observation_space = gym.spaces.Box(
-            np.concatenate([raw.low, np.zeros(k)]), np.concatenate([raw.high, np.ones(k)]), dtype=raw.dtype
-        )
+        self.observation_space = with_stage_space(env.observation_space, self.tracker.dim)
         self._obs: np.ndarray | None = None
 
     @property
@@ -96,10 +98,7 @@ class MotionReward(gym.Wrapper):
         self._tracker: StageTracker | None = None
         if stage_dim(self.reward_model):
             self._tracker = StageTracker(task)
-            raw, k = env.observation_space, self._tracker.dim
-            self.observation_space = gym.spaces.Box(
-                np.concatenate([raw.low, np.zeros(k)]), np.concatenate([raw.high, np.ones(k)]), dtype=raw.dtype
-            )
+            self.observation_space = with_stage_space(env.observation_space, self._tracker.dim)
         self._stage = 0
         self._last_obs: np.ndarray | None = None
         self._last_scene: Scene | None = None
