@@ -29,6 +29,15 @@ BENCHMARKS: dict[str, list[str]] = {
     "train_sampling": ["bench_train_sampling.py", "--samples", "500", "--repeats", "1", "--workers", "2"],
     "data": ["bench_data.py", "--repeats", "1", "--frames", "5", "--collect-episodes", "1", "--read-pairs", "200"],
     "vision": ["bench_vision.py", "--threads", "1", "--repeats", "2", "--rn50-repeats", "1"],
+    "trial": [
+        "bench_trial.py",
+        "--steps",
+        "2000",
+        "--train",
+        '{"updates_per_episode": 25, "warmup_samples": 1000, "eval_every": 1000, "eval_episodes": 1, '
+        '"agent": {"hidden_dim": 128, "n_step": 3}}',
+    ],
+    "end_to_end": ["bench_end_to_end.py", "--samples", "1000", "--warmup", "500", "--repeats", "1"],
 }
 """name → script and its small-size arguments."""
 

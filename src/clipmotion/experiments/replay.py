@@ -126,11 +126,11 @@ class ReplayBuffer:
         reward, last, steps = self.reward[idx], idx, np.ones(batch_size, np.int64)
         if n_step > 1:
             reward = reward.astype(np.float64)
-            ended = self.terminated | self.truncated
             newest = (self.pos - 1) % self.capacity
             alive = np.ones(batch_size, bool)
             for k in range(1, n_step):
-                alive &= ~ended[last] & (last != newest)  # the step before k closed no episode
+                # the step before k closed no episode (flags gathered per batch, not ORed over the buffer)
+                alive &= ~(self.terminated[last] | self.truncated[last]) & (last != newest)
                 nxt = (last + 1) % self.capacity
                 reward = reward + np.where(alive, discount**k * self.reward[nxt], 0.0)
                 last = np.where(alive, nxt, last)
