@@ -1,0 +1,609 @@
+"""Propose a task spec for a Metaworld v3 env from scripted-expert demonstrations.
+
+The paper decomposes its tasks by hand and names that as its main limitation; this
+module searches the spec format instead (``clipmotion infer-spec``):
+
+1. **rollouts, once**: scripted-expert and uniformly random episodes of the env
+   (:func:`demonstrations`); every candidate below is scored on these same episodes with
+   :func:`clipmotion.data.validation.score`.
+2. **entities** from the observation slices every v3 env shares: the hand ``[0:3]``
+   (openness ``[3]``), object 1 ``[4:7]``, object 2 ``[11:14]`` when it is not all zero,
+   and the goal ``[36:39]``. The gripper's point is Metaworld's ``tcp_center`` (the hand
+   plus ``[0, 0, -0.045]``).
+3. **the goal predicate**: for each goal object (object 1, object 2, or the fingers for
+   a reaching task), each set of axes and each ``within``, its agreement with
+   Metaworld's ``info["success"]`` on every step (:func:`fit_goals`). ``within`` is
+   fitted: the distances are sorted and the threshold that maximises agreement is chosen,
+   as a round number inside the interval of thresholds with that agreement. The goal label
+   does not depend on the motions (label ``n`` whenever the goal holds), so the goal is
+   chosen first.
+4. **motion sequences** from a small grammar over the vocabulary (:func:`sequences`):
+   ``reach x``, then optionally ``grasp x`` or ``hook x``, then optionally ``move x to
+   goal`` (after a grasp), ``push``, ``pull`` or ``slide x to goal``; for a reaching task
+   ``reach goal``. Each is tried with grip offsets estimated from the demonstrations (the
+   median gripper-minus-object offset where the expert closes its gripper, and where the
+   object starts to move, or none) and a few threshold variants (``near``; a looser
+   ``cos_min``/``min_disp`` on the transport motion, as several hand-written specs use).
+5. **ranking** (:func:`rank_key`): candidates that meet the validation criteria first
+   (:meth:`SpecValidation.failures`), then a prior order of plausible sequences
+   (:data:`PRIOR`: where several pass, the labels often cannot tell them apart), then goal
+   agreement, then the *contrast*: the share of the successful expert episodes' steps
+   before success that the spec labels as a motion, minus the share of random steps it
+   labels as one (it picks grip offsets and thresholds), then in-order coverage.
+
+:func:`infer_spec` returns the ranked candidates; :func:`spec_toml` writes the best as a
+TOML spec (loadable with :func:`clipmotion.tasks.load_task`) with its scores and the
+runners-up as comments.
+"""
+
+from __future__ import annotations
+
+import difflib
+import itertools
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from clipmotion.data.rollout import Episode
+from clipmotion.data.validation import (
+    MIN_IN_ORDER,
+    MIN_RANDOM_UNWANTED,
+    SpecValidation,
+    episode_steps_for,
+    rollouts,
+    score,
+)
+from clipmotion.envs import PAPER_EPISODE_STEPS
+from clipmotion.rewards import MotionLabeller
+from clipmotion.tasks import TaskSpec, parse_spec
+
+HAND = (0, 3)
+OPENNESS = 3
+OBJECT1 = (4, 7)
+OBJECT2 = (11, 14)
+GOAL = (36, 39)
+TCP_OFFSET = (0.0, 0.0, -0.045)
+"""Hand -> finger midpoint (Metaworld's ``tcp_center``)."""
+AXES = ("xyz", "xy", "xz", "yz", "x", "y", "z")
+NEAR_VARIANTS = (0.05, 0.1, 0.25)
+TRANSPORT_VARIANTS: tuple[dict[str, float], ...] = ({}, {"cos_min": 0.0}, {"cos_min": -0.5, "min_disp": 0.0005})
+RANDOM_SEED_OFFSET = 10_000
+"""Random episodes of an inference from ``seed`` have seeds ``seed + 10000, ...``."""
+SOURCE = "<infer-spec>"
+
+
+@dataclass(frozen=True)
+class Demonstrations:
+    """The rollouts every candidate of one env is scored on."""
+
+    env: str
+    expert: list[Episode]
+    random: list[Episode]
+    episode_steps: int
+    seed: int
+    seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class GoalFit:
+    """One goal predicate and its agreement with Metaworld's success."""
+
+    object: str
+    axes: str
+    within: float
+    offset: tuple[float, float, float]
+    agreement: float
+    precision: float
+    recall: float
+    margin: float
+    """Width of the interval of thresholds with this agreement, relative to ``within``."""
+
+    def table(self) -> dict[str, Any]:
+        t: dict[str, Any] = {"object": self.object, "target": "goal", "within": self.within, "axes": self.axes}
+        if any(self.offset):
+            t["offset"] = list(self.offset)
+        t["text"] = f"the {_TEXT[self.object]} is at the goal" + ("" if self.axes == "xyz" else f" along {self.axes}")
+        return t
+
+
+@dataclass
+class Candidate:
+    """One proposed spec, as its TOML document, and its scores."""
+
+    doc: dict[str, Any]
+    validation: SpecValidation
+    contrast: float
+    expert_motion_share: float
+    random_motion_share: float
+    key: tuple = field(default=())
+
+    @property
+    def motions(self) -> tuple[str, ...]:
+        out = []
+        for m in self.doc["motions"]:
+            extra = {k: v for k, v in m.items() if k not in ("motion", "object", "target")}
+            word = f"{m['motion']} {m['object']}" + (f"→{m['target']}" if "target" in m else "")
+            out.append(word + (f" ({', '.join(f'{k}={v:g}' for k, v in extra.items())})" if extra else ""))
+        return tuple(out)
+
+    @property
+    def signature(self) -> tuple:
+        """What the candidate says, without its tuning: the motions (kind, object, target)
+        and the goal's object, target and axes."""
+        gd = self.doc["goal"]
+        return (
+            tuple((m["motion"], m["object"], m.get("target")) for m in self.doc["motions"]),
+            (gd["object"], gd["target"], gd["axes"]),
+        )
+
+    def summary(self) -> str:
+        v, g = self.validation, self.validation.goal
+        near = self.doc.get("thresholds", {}).get("near")
+        offsets = ", ".join(
+            f"{name} grip_offset {e['grip_offset']}" for name, e in self.doc["entities"].items() if "grip_offset" in e
+        )
+        gd = self.doc["goal"]
+        return (
+            f"{' → '.join(self.motions)}"
+            + (f" [near={near:g}]" if near else "")
+            + (f" [{offsets}]" if offsets else "")
+            + f"; goal {gd['object']} {gd['axes']} <= {gd['within']:g}"
+            + f": in order {v.in_order:.0%}, goal agreement {g.agreement:.1%}, precision {g.precision:.1%}, "
+            f"recall {g.recall:.1%}, random unwanted {v.random_unwanted:.0%}, contrast {self.contrast:.2f}"
+            + ("" if v.passed else f" (fails: {'; '.join(v.failures())})")
+        )
+
+
+@dataclass(frozen=True)
+class Inference:
+    env: str
+    demos: Demonstrations
+    goals: list[GoalFit]
+    candidates: list[Candidate]
+    """All scored candidates, best first."""
+    seconds: float
+
+    @property
+    def best(self) -> Candidate:
+        return self.candidates[0]
+
+    @property
+    def spec(self) -> TaskSpec:
+        return parse_spec(self.best.doc, SOURCE)
+
+    def distinct(self) -> list[Candidate]:
+        """The best candidate of each :attr:`Candidate.signature`, best first."""
+        seen: set[tuple] = set()
+        out = []
+        for c in self.candidates:
+            if c.signature not in seen:
+                seen.add(c.signature)
+                out.append(c)
+        return out
+
+
+_TEXT = {"object": "object", "object2": "second object", "goal": "goal", "fingers": "fingers"}
+
+
+def check_env_name(env: str) -> str:
+    """``env`` if it is a Metaworld v3 env with a scripted expert, else a ValueError that
+    suggests the closest name."""
+    import metaworld
+    from metaworld.policies import ENV_POLICY_MAP
+
+    known = sorted(set(metaworld.ALL_V3_ENVIRONMENTS) & set(ENV_POLICY_MAP))
+    if env not in known:
+        close = difflib.get_close_matches(env, known, n=1) or difflib.get_close_matches(f"{env}-v3", known, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(
+            f"--task {env!r} is not a Metaworld v3 environment with a scripted expert{hint}; known: {', '.join(known)}"
+        )
+    return env
+
+
+def _skeleton(env: str) -> TaskSpec:
+    """A spec that only names the env: rollouts need the env, not the motions."""
+    return parse_spec(
+        {
+            "name": env,
+            "gripper": {"position": list(HAND), "openness": OPENNESS},
+            "entities": {"object": {"position": list(OBJECT1)}, "goal": {"position": list(GOAL)}},
+            "motions": [{"motion": "reach", "object": "object"}],
+            "goal": {"object": "object", "target": "goal", "within": 0.05, "text": "-"},
+        },
+        SOURCE,
+    )
+
+
+def demonstrations(
+    env: str,
+    episodes: int = 4,
+    random_episodes: int = 2,
+    seed: int = 0,
+    episode_steps: int | None = None,
+) -> Demonstrations:
+    """Expert episodes with seeds ``seed, seed + 1, ...`` and random ones from
+    ``seed + RANDOM_SEED_OFFSET`` (100 steps each; the expert's as long as validation
+    uses for the env, :func:`~clipmotion.data.validation.episode_steps_for`)."""
+    check_env_name(env)
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    if random_episodes < 0:
+        raise ValueError(f"--random-episodes must be >= 0, got {random_episodes}")
+    t0 = time.perf_counter()
+    task = _skeleton(env)
+    steps = episode_steps or episode_steps_for(task)
+    expert, _ = rollouts(task, episodes, 0, steps, seed, seed + RANDOM_SEED_OFFSET)
+    random: list[Episode] = []
+    if random_episodes:
+        _, random = rollouts(task, 0, random_episodes, PAPER_EPISODE_STEPS, seed, seed + RANDOM_SEED_OFFSET)
+    return Demonstrations(env, expert, random, steps, seed, time.perf_counter() - t0)
+
+
+# --------------------------------------------------------------------------- entities
+
+
+def entity_slots(demos: Demonstrations) -> dict[str, tuple[int, int]]:
+    """Entity name -> observation slice: object 1, object 2 when present, the goal."""
+    obs = np.concatenate([e.observations for e in demos.expert + demos.random])
+    slots = {"object": OBJECT1}
+    if np.abs(obs[:, OBJECT2[0] : OBJECT2[1]]).max() > 0:
+        slots["object2"] = OBJECT2
+    slots["goal"] = GOAL
+    return slots
+
+
+def _moves(demos: Demonstrations, start: int) -> bool:
+    """The object moves by more than 2 cm in some successful expert episode."""
+    return any(
+        np.linalg.norm(
+            e.observations[:, start : start + 3] - e.observations[min(3, len(e)), start : start + 3], axis=1
+        ).max()
+        > 0.02
+        for e in demos.expert
+        if e.success.any()
+    )
+
+
+def _round(v: np.ndarray, step: float = 0.005) -> tuple[float, float, float]:
+    r = np.round(np.asarray(v) / step) * step
+    return tuple(float(round(x, 4)) + 0.0 for x in r)  # + 0.0: no "-0.0"
+
+
+def grip_offsets(demos: Demonstrations, start: int) -> list[tuple[float, float, float]]:
+    """Candidate grip offsets of the object at ``obs[start:start+3]``, relative to the tcp.
+
+    The median over the successful expert episodes of ``tcp - object`` at the step where
+    the expert first closes its gripper, and at the step where the object first starts to
+    move; ``(0, 0, 0)`` too. Rounded to 5 mm; near-duplicates (within 1 cm) dropped.
+    """
+    at_close, at_move = [], []
+    for e in demos.expert:
+        if not e.success.any():
+            continue
+        o = e.observations
+        tcp = o[:, HAND[0] : HAND[1]] + np.asarray(TCP_OFFSET)
+        obj = o[:, start : start + 3]
+        closing = np.flatnonzero(np.diff(o[:, OPENNESS]) < -0.005)
+        if closing.size:
+            at_close.append(tcp[closing[0] + 1] - obj[closing[0] + 1])
+        rest = obj[min(3, len(e))]
+        moved = np.flatnonzero(np.linalg.norm(obj - rest, axis=1) > 0.005)
+        moved = moved[moved > 3]
+        if moved.size:
+            at_move.append(tcp[moved[0]] - obj[moved[0]])
+    out: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)]
+    for group in (at_move, at_close):
+        if group:
+            c = _round(np.median(np.array(group), axis=0))
+            if all(np.linalg.norm(np.subtract(c, o)) > 0.01 for o in out):
+                out.append(c)
+    return out
+
+
+# --------------------------------------------------------------------------- goal
+
+
+def _success(demos: Demonstrations) -> np.ndarray:
+    return np.concatenate([e.success for e in demos.expert + demos.random]).astype(bool)
+
+
+GRID = (0.01, 0.005)
+"""Round thresholds preferred for ``within`` (metres); Metaworld's are such numbers."""
+ROUND_TOLERANCE = 0.0025
+"""A round ``within`` may lose this much agreement against the best cut."""
+
+
+def _stats(d: np.ndarray, y: np.ndarray, within: float) -> tuple[float, float, float]:
+    goal = d <= within
+    both = int((goal & y).sum())
+    precision = both / goal.sum() if goal.any() else 1.0
+    recall = both / y.sum() if y.any() else 1.0
+    return float((goal == y).mean()), float(precision), float(recall)
+
+
+def fit_threshold(d: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float, float]:
+    """``(within, agreement, precision, recall, margin)`` of the best ``d <= within`` against ``y``.
+
+    The best cut of the sorted distances maximises agreement; a round value (1 cm, else
+    5 mm, up to 0.3 m) is taken instead when it agrees within :data:`ROUND_TOLERANCE` of
+    it. ``margin`` is the width of the best cut's interval relative to ``within``.
+    """
+    order = np.argsort(d, kind="stable")
+    ds, ys = d[order], y[order]
+    tp, fp = np.cumsum(ys), np.cumsum(~ys)
+    pos, n = int(ys.sum()), len(ys)
+    agree = (tp + ((n - pos) - fp)) / n  # threshold ds[k] takes the first k + 1
+    agree = np.where(np.append(ds[1:] > ds[:-1], True), agree, -1)  # only real cuts
+    k = int(np.argmax(agree))
+    lo, hi = float(ds[k]), float(ds[k + 1]) if k + 1 < n else float(ds[k]) + 0.01
+    within = round((lo + hi) / 2, 4) if hi > lo else lo
+    best = float(agree[k])
+    for step in GRID:
+        grid = np.arange(1, int(0.3 / step) + 1) * step
+        scores = np.array([(((d <= g) == y).mean()) for g in grid])
+        j = int(np.argmax(scores))
+        if scores[j] >= best - ROUND_TOLERANCE:
+            within = round(float(grid[j]), 4)
+            break
+    agreement, precision, recall = _stats(d, y, within)
+    return within, agreement, precision, recall, (hi - lo) / max(within, 1e-6)
+
+
+def fit_goals(demos: Demonstrations, slots: dict[str, tuple[int, int]]) -> list[GoalFit]:
+    """Every goal object and set of axes with its fitted ``within``, best first."""
+    y = _success(demos)
+    nxt = np.concatenate([e.next_obs for e in demos.expert + demos.random])
+    goal = nxt[:, GOAL[0] : GOAL[1]]
+    objects = {name: (s, (0.0, 0.0, 0.0)) for name, s in slots.items() if name != "goal"}
+    objects["fingers"] = (HAND, TCP_OFFSET)
+    fits = []
+    for name, ((start, _), offset) in objects.items():
+        diff = nxt[:, start : start + 3] + np.asarray(offset) - goal
+        for axes in AXES:
+            d = np.linalg.norm(diff[:, ["xyz".index(a) for a in axes]], axis=1)
+            within, agreement, precision, recall, margin = fit_threshold(d, y)
+            fits.append(GoalFit(name, axes, within, offset, agreement, precision, recall, margin))
+    moving = {name for name, (start, _) in slots.items() if name != "goal" and _moves(demos, start)}
+
+    def key(g: GoalFit) -> tuple:
+        # on equal agreement an object the expert moves beats the fingers (which are at a
+        # pressed button too) and a still object
+        return (-round(g.agreement, 4), -round(min(g.precision, g.recall), 3), g.object not in moving, -g.margin)
+
+    fits.sort(key=key)
+    return fits
+
+
+# --------------------------------------------------------------------------- motions
+
+
+def sequences(obj: str, target: str = "goal") -> list[tuple[tuple[str, str, str | None], ...]]:
+    """The grammar: reach x [grasp x | hook x] [move x→y (after grasp) | push | pull | slide x→y]."""
+    out = []
+    for contact, transport in itertools.product((None, "grasp", "hook"), (None, "move", "push", "pull", "slide")):
+        if transport == "move" and contact != "grasp":
+            continue
+        seq: list[tuple[str, str, str | None]] = [("reach", obj, None)]
+        if contact:
+            seq.append((contact, obj, None))
+        if transport:
+            seq.append((transport, obj, target))
+        out.append(tuple(seq))
+    return out
+
+
+def _doc(
+    env: str,
+    slots: dict[str, tuple[int, int]],
+    goal: GoalFit,
+    seq: Sequence[tuple[str, str, str | None]],
+    grip: dict[str, tuple[float, float, float]],
+    near: float,
+    transport: dict[str, float],
+) -> dict[str, Any]:
+    entities: dict[str, Any] = {}
+    for name, (start, stop) in slots.items():
+        e: dict[str, Any] = {"position": [start, stop], "text": f"the {_TEXT[name]}"}
+        if any(grip.get(name, (0.0, 0.0, 0.0))):
+            e["grip_offset"] = list(grip[name])
+        entities[name] = e
+    if goal.object == "fingers":
+        entities["fingers"] = {"position": list(HAND), "text": "the fingers"}
+    motions = []
+    for kind, obj, target in seq:
+        m: dict[str, Any] = {"motion": kind, "object": obj}
+        if target:
+            m["target"] = target
+            m.update(transport)
+        motions.append(m)
+    doc: dict[str, Any] = {
+        "name": env,
+        "summary": " → ".join(f"{k} the {_TEXT[o]}" + (f" to the {_TEXT[t]}" if t else "") for k, o, t in seq),
+        "gripper": {"position": list(HAND), "openness": OPENNESS, "offset": list(TCP_OFFSET)},
+        "entities": entities,
+        "motions": motions,
+        "goal": goal.table(),
+    }
+    if near != 0.05:
+        doc["thresholds"] = {"near": near}
+    return doc
+
+
+def _motion_shares(task: TaskSpec, demos: Demonstrations) -> tuple[float, float]:
+    """Steps labelled as a motion (1..n-1): share of the successful expert episodes' steps
+    before their first success, and share of the random steps."""
+    labeller = MotionLabeller(task)
+    pre = [e for e in demos.expert if e.success.any()]
+    obs = np.concatenate([e.obs[: int(np.argmax(e.success))] for e in pre] or [np.zeros((0, task.obs_dim))])
+    nxt = np.concatenate([e.next_obs[: int(np.argmax(e.success))] for e in pre] or [np.zeros((0, task.obs_dim))])
+    ex = labeller.labels(obs, nxt) if len(obs) else np.zeros(0, int)
+    if demos.random:
+        rl = labeller.labels(
+            np.concatenate([e.obs for e in demos.random]), np.concatenate([e.next_obs for e in demos.random])
+        )
+    else:
+        rl = np.zeros(0, int)
+    share = lambda lab: float(((lab > 0) & (lab < task.n)).mean()) if lab.size else 0.0  # noqa: E731
+    return share(ex), share(rl)
+
+
+PRIOR: tuple[tuple[str | None, str | None], ...] = (
+    ("grasp", "move"),
+    (None, "push"),
+    ("hook", "pull"),
+    (None, "slide"),
+    (None, "pull"),
+    ("grasp", "push"),
+    ("grasp", "slide"),
+    ("grasp", "pull"),
+    ("hook", "push"),
+    ("hook", "slide"),
+    ("grasp", None),
+    ("hook", None),
+    (None, None),
+)
+"""Plausible orders, most plausible first: (contact, transport) after ``reach x``. Where
+several candidates meet the criteria, the labels often cannot tell them apart (a hand at
+the grip point is both "behind" and "between" within ``side_margin``, so ``push`` and
+``pull`` label the same steps); the earlier one is preferred."""
+
+
+def prior_rank(seq: Sequence[tuple[str, str, str | None]]) -> int:
+    """Position of a sequence in :data:`PRIOR` (0 = most plausible)."""
+    kinds = [k for k, _, _ in seq[1:]]
+    contact = next((k for k in kinds if k in ("grasp", "hook")), None)
+    transport = next((k for k in kinds if k not in ("grasp", "hook")), None)
+    return PRIOR.index((contact, transport))
+
+
+def rank_key(v: SpecValidation, contrast: float, seq: Sequence[tuple[str, str, str | None]]) -> tuple:
+    """Larger is better: passes every criterion, motion criteria met, the prior order of
+    the motion kinds (:data:`PRIOR`), goal agreement, then contrast and in-order coverage."""
+    motion_ok = v.in_order >= MIN_IN_ORDER and v.random_unwanted > MIN_RANDOM_UNWANTED
+    g = v.goal
+    return (v.passed, motion_ok, -prior_rank(seq), round(g.agreement, 4), round(contrast, 3), round(v.in_order, 3))
+
+
+def infer_spec(
+    env: str,
+    episodes: int = 4,
+    random_episodes: int = 2,
+    seed: int = 0,
+    episode_steps: int | None = None,
+    demos: Demonstrations | None = None,
+    goals_tried: int = 2,
+    progress: Callable[[str], None] | None = None,
+) -> Inference:
+    """Roll out once (or take ``demos``), fit the goal, score every candidate; best first.
+
+    The best goal predicate (its best axes and ``within``) of each of the ``goals_tried``
+    best goal objects is combined with every motion candidate.
+    """
+    t0 = time.perf_counter()
+    demos = demos or demonstrations(env, episodes, random_episodes, seed, episode_steps)
+    if not any(e.success.any() for e in demos.expert):
+        raise ValueError(
+            f"{env}: none of the {len(demos.expert)} expert episodes succeeds; nothing to infer a goal from "
+            f"(try more --episodes or longer --episode-steps)"
+        )
+    slots = entity_slots(demos)
+    goals = fit_goals(demos, slots)
+    objects = [name for name in slots if name != "goal" and _moves(demos, slots[name][0])] or ["object"]
+    offsets = {name: grip_offsets(demos, slots[name][0]) for name in objects}
+    candidates: list[Candidate] = []
+    seen: set[str] = set()
+    per_object: dict[str, GoalFit] = {}
+    for g in goals:  # the best axes of each goal object
+        per_object.setdefault(g.object, g)
+    for goal in list(per_object.values())[:goals_tried]:
+        plans: list[tuple[Sequence[tuple[str, str, str | None]], dict[str, tuple[float, float, float]]]] = []
+        if goal.object == "fingers":
+            plans.append(((("reach", "goal", None),), {}))
+        for obj in objects:
+            for seq in sequences(obj):
+                for off in offsets[obj]:
+                    plans.append((seq, {obj: off}))
+        for seq, grip in plans:
+            has_transport = any(t for _, _, t in seq)
+            for near in NEAR_VARIANTS if len(seq) > 1 or grip else (0.05,):
+                for transport in TRANSPORT_VARIANTS if has_transport else ({},):
+                    doc = _doc(env, slots, goal, seq, grip, near, transport)
+                    ident = repr(doc)
+                    if ident in seen:
+                        continue
+                    seen.add(ident)
+                    task = parse_spec(doc, SOURCE)
+                    v = score(task, demos.expert, demos.random)
+                    ex, rnd = _motion_shares(task, demos)
+                    c = Candidate(doc, v, ex - rnd, ex, rnd)
+                    c.key = rank_key(v, c.contrast, seq)
+                    candidates.append(c)
+        if progress:
+            progress(f"goal {goal.object} {goal.axes} <= {goal.within:g}: {len(candidates)} candidates scored")
+    candidates.sort(key=lambda c: c.key, reverse=True)
+    return Inference(env, demos, goals, candidates, time.perf_counter() - t0)
+
+
+# --------------------------------------------------------------------------- TOML
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, float):
+        return repr(round(v, 6))
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    return str(v)
+
+
+def _table(lines: list[str], header: str, table: dict[str, Any]) -> None:
+    lines.append(header)
+    lines.extend(f"{k} = {_value(v)}" for k, v in table.items())
+    lines.append("")
+
+
+def doc_toml(doc: dict[str, Any]) -> str:
+    """The TOML text of a spec document (the subset of TOML the spec format uses)."""
+    lines = [f"name = {_value(doc['name'])}", f"summary = {_value(doc['summary'])}", ""]
+    _table(lines, "[gripper]", doc["gripper"])
+    if "thresholds" in doc:
+        _table(lines, "[thresholds]", doc["thresholds"])
+    for name, e in doc["entities"].items():
+        _table(lines, f"[entities.{name}]", e)
+    for m in doc["motions"]:
+        _table(lines, "[[motions]]", m)
+    _table(lines, "[goal]", doc["goal"])
+    return "\n".join(lines)
+
+
+def spec_toml(inference: Inference, runners_up: int = 5) -> str:
+    """The best candidate as a TOML spec, its scores and the runners-up (the best of each
+    other motion sequence and goal) as comments."""
+    best, demos = inference.best, inference.demos
+    v, g = best.validation, best.validation.goal
+    head = [
+        f"# Inferred by `clipmotion infer-spec --task {inference.env} --episodes {len(demos.expert)} "
+        f"--random-episodes {len(demos.random)} --seed {demos.seed}` from {len(demos.expert)} scripted-expert "
+        f"({v.expert_successes} successful, {demos.episode_steps} steps) and {len(demos.random)} random episodes;",
+        f"# {len(inference.candidates)} candidates scored in {inference.seconds:.1f} s.",
+        f"# Scores: in order {v.in_order:.0%} of successful expert episodes (whole episode {v.in_order_strict:.0%}),",
+        f"#   goal vs Metaworld success: agreement {g.agreement:.1%}, precision {g.precision:.1%}, "
+        f"recall {g.recall:.1%}"
+        f" ({g.goal_steps} goal / {g.success_steps} success steps),",
+        f"#   random unwanted {v.random_unwanted:.0%}; motion steps: expert {best.expert_motion_share:.0%}, "
+        f"random {best.random_motion_share:.0%} (contrast {best.contrast:.2f}).",
+        "# Validation: " + ("passes every criterion" if v.passed else "FAILS: " + "; ".join(v.failures())),
+        "# Goal predicates (best first): "
+        + "; ".join(f"{f.object} {f.axes} <= {f.within:g} ({f.agreement:.1%})" for f in inference.goals[:4]),
+        "# Runners-up:",
+        *(f"#   {i}. {c.summary()}" for i, c in enumerate(inference.distinct()[1 : 1 + runners_up], start=2)),
+        "",
+    ]
+    return "\n".join(head) + doc_toml(best.doc)
