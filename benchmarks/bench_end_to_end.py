@@ -12,9 +12,11 @@ reward model our sampler steps. The variants alternate, ``--repeats`` times; med
 
 Our trainer also evaluates (at 0 and at the end: ``--eval-episodes`` episodes of 500 steps)
 and checkpoints; ``train_samples_per_s`` leaves those out (SB3 does neither), and for a
-compiled agent the one-off compile time. From the measured pieces the script estimates the
-wall time of a ``--estimate-steps`` trial with ``--estimate-updates`` updates per episode
-(the grid's evaluation: ``--estimate-eval-every``, 10 episodes of 500 steps).
+compiled agent the one-off compile time; ``cpu_samples_per_s`` counts the process's CPU time
+instead of wall time (on a shared machine a process gets less than a core). From the
+measured pieces the script estimates the wall time of a ``--estimate-steps`` trial with
+``--estimate-updates`` updates per episode (evaluation every ``--estimate-eval-every``
+samples, 10 episodes of 500 steps), as measured and scaled to a whole core.
 
     .venv/bin/python benchmarks/bench_end_to_end.py --samples 3000 --warmup 1000 --repeats 3
     .venv/bin/python benchmarks/bench_end_to_end.py --variants ours,ours-bf16-compiled,sb3
@@ -70,9 +72,9 @@ def run_ours(args: argparse.Namespace, agent: dict[str, Any], out: Path) -> dict
         return m
 
     trainer.agent.update = timed_update
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     trainer.train()
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     trainer.close()
     s = timers.seconds
     side = s.get("evaluate", 0.0) + s.get("checkpoint", 0.0) + s.get("metrics.csv", 0.0)
@@ -88,6 +90,8 @@ def run_ours(args: argparse.Namespace, agent: dict[str, Any], out: Path) -> dict
         "wall_s": wall,
         "samples_per_s": args.samples / wall,
         "train_samples_per_s": args.samples / (wall - side - compile_s[0]),
+        "cpu_s": cpu,
+        "cpu_samples_per_s": args.samples / cpu,
         "updates": trainer.updates,
         "compile_s": compile_s[0],
         "update_ms": 1e3 * statistics.median(per_update[1:]) if len(per_update) > 1 else float("nan"),
@@ -116,12 +120,12 @@ def run_sb3(args: argparse.Namespace) -> dict[str, Any]:
         policy_kwargs={"net_arch": [args.hidden] * 2, "n_critics": 2}, device="cpu", seed=args.seed,
     )  # fmt: skip
     model.set_logger(configure(None, []))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=args.samples)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     env.close()
     return {"wall_s": wall, "samples_per_s": args.samples / wall, "train_samples_per_s": args.samples / wall,
-            "updates": model._n_updates}  # fmt: skip
+            "cpu_s": cpu, "cpu_samples_per_s": args.samples / cpu, "updates": model._n_updates}  # fmt: skip
 
 
 def estimate(r: dict[str, Any], args: argparse.Namespace) -> dict[str, float]:
@@ -136,6 +140,8 @@ def estimate(r: dict[str, Any], args: argparse.Namespace) -> dict[str, float]:
         "compile_s": r["compile_s"],
     }
     parts["total_min"] = sum(parts.values()) / 60
+    # the pieces are wall times; on a shared machine a process gets less than a core: scale by its CPU share
+    parts["total_min_at_one_full_core"] = parts["total_min"] * r["cpu_s"] / r["wall_s"]
     parts["updates"] = updates
     return {k: round(v, 1) for k, v in parts.items()}
 
@@ -172,15 +178,15 @@ def main() -> None:
     med = {k: {m: round(statistics.median(r[m] for r in v), 3) for m in v[0]} for k, v in res.items()}
     out: dict[str, Any] = {"config": vars(args), "load_average": load, "median": med}
     if "sb3" in res:
-        for metric in ("samples_per_s", "train_samples_per_s"):
+        for metric in ("samples_per_s", "train_samples_per_s", "cpu_samples_per_s"):
             out[f"median_ratio_to_sb3_{metric}"] = {
                 k: round(statistics.median(a[metric] / b[metric] for a, b in zip(v, res["sb3"], strict=True)), 3)
                 for k, v in res.items() if k != "sb3"
             }  # fmt: skip
-    out["estimate"] = {
-        k: estimate({m: statistics.median(r[m] for r in v) for m in v[0]}, args)
-        for k, v in res.items() if k != "sb3"
-    }  # fmt: skip
+    # medians of the pieces, but the compile time of the first run (later agents reuse its graphs)
+    pieces = {k: {m: statistics.median(r[m] for r in v) for m in v[0]} for k, v in res.items() if k != "sb3"}
+    first_compile = {k: max(r["compile_s"] for r in res[k]) for k in pieces}
+    out["estimate"] = {k: estimate({**m, "compile_s": first_compile[k]}, args) for k, m in pieces.items()}
     print(json.dumps(out, indent=1))
 
 
