@@ -8,6 +8,7 @@ step includes Metaworld's physics and ``evaluate_state``; ``evaluate`` includes 
 
     .venv/bin/python benchmarks/bench_trial.py --task drawer-open-v3 --reward motion-progress --steps 20000
     .venv/bin/python benchmarks/bench_trial.py --steps 20000 --cprofile 30   # and the top 30 functions
+    .venv/bin/python benchmarks/bench_trial.py --env-steps   # the Metaworld step of the six paper tasks, fast contacts
 
 ``--train`` takes the same JSON overrides as ``clipmotion grid --train``.
 """
@@ -156,6 +157,56 @@ def print_table(result: dict[str, Any]) -> None:
               f"{r['self_s']:.2f} |")  # fmt: skip
 
 
+PAPER_TASKS = ("button-press-v3", "drawer-open-v3", "plate-slide-side-v3", "pick-place-v3", "push-back-v3",
+               "window-close-v3")  # fmt: skip
+
+
+def env_steps(tasks: list[str], episodes: int, repeats: int) -> None:
+    """ms per Metaworld step of each task and its parts, unmodified vs with the vectorised contact check
+    (:mod:`clipmotion.envs.contacts`); uniform random actions, 100-step episodes, the two alternating."""
+    import statistics
+
+    import numpy as np
+
+    from clipmotion.envs import make_env
+    from clipmotion.envs.contacts import use_fast_contacts
+
+    def one(task: str, fast: bool) -> dict[str, float]:
+        env = make_env(task, seed=0)
+        if fast:
+            use_fast_contacts(env)
+        timers = Timers()
+        mw = env.unwrapped
+        timers.patch(mw, "step")
+        timers.patch(mw.sim, "do_simulation", "physics")
+        timers.patch(mw.sim, "evaluate_state")
+        timers.patch(mw.sim, "_get_obs", "get_obs")
+        rng = np.random.default_rng(0)
+        for ep in range(episodes):
+            env.reset(seed=ep)
+            for _ in range(100):
+                env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        env.close()
+        n = timers.calls["step"]
+        return {k.split("/")[-1]: 1e3 * v / n for k, v in timers.seconds.items() if k.startswith("step")}
+
+    print("| task | Metaworld step ms | physics | `_get_obs` | `evaluate_state` | the rest | step with fast contacts |"
+          " ratio |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for task in tasks:
+        runs: dict[bool, list[dict[str, float]]] = {False: [], True: []}
+        for _ in range(repeats):
+            for fast in (False, True):
+                runs[fast].append(one(task, fast))
+        ms = {k: statistics.median(r[k] for r in runs[False]) for k in runs[False][0]}
+        fast_ms = statistics.median(r["step"] for r in runs[True])
+        ratio = statistics.median(a["step"] / b["step"] for a, b in zip(runs[False], runs[True], strict=True))
+        rest = ms["step"] - ms["physics"] - ms["get_obs"] - ms["evaluate_state"]
+        print(f"| {task} | {ms['step']:.3f} | {ms['physics']:.3f} | {ms['get_obs']:.3f} | {ms['evaluate_state']:.3f} | "
+              f"{rest:.3f} | {fast_ms:.3f} | {ratio:.2f}× |")  # fmt: skip
+    print(f"load average {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--task", default="drawer-open-v3")
@@ -165,7 +216,13 @@ def main() -> None:
     p.add_argument("--train", default=json.dumps(GRID_TRAIN), help="TrainConfig overrides (JSON)")
     p.add_argument("--cprofile", type=int, default=0, help="also profile with cProfile, print this many functions")
     p.add_argument("--json", default="", help="also write the result to this file")
+    p.add_argument("--env-steps", action="store_true", help="instead: time the Metaworld step of the six paper tasks")
+    p.add_argument("--env-episodes", type=int, default=10)
+    p.add_argument("--env-repeats", type=int, default=3)
     args = p.parse_args()
+    if args.env_steps:
+        env_steps(list(PAPER_TASKS), args.env_episodes, args.env_repeats)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         result = run_trial(args, Path(tmp) / "run")
     print_table(result)

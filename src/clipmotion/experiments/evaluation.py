@@ -12,6 +12,7 @@ import numpy as np
 
 from clipmotion.agents import DDPGAgent
 from clipmotion.envs import METAWORLD_HORIZON, make_env
+from clipmotion.envs.contacts import use_fast_contacts
 from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
 from clipmotion.rewards import Transitions, make_reward
@@ -52,7 +53,7 @@ class Evaluator:
         if episodes < 1:
             raise ValueError(f"evaluation needs at least 1 episode, got {episodes}")
         self.task, self.episodes, self.horizon, self.early_steps, self.seed = task, episodes, horizon, early_steps, seed
-        self.env = observe_stage(make_env(task, episode_steps=horizon, seed=seed), track_stage)
+        self.env = observe_stage(use_fast_contacts(make_env(task, episode_steps=horizon, seed=seed)), track_stage)
         self.motion_reward = make_reward("motion-state", task)
 
     def run(self, agent: DDPGAgent, step: int) -> EvalResult:

@@ -18,6 +18,7 @@ import torch
 
 from clipmotion.agents import DDPGAgent, DDPGConfig
 from clipmotion.envs import make_env
+from clipmotion.envs.contacts import use_fast_contacts
 from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
 from clipmotion.experiments.rewards import build_reward
@@ -84,7 +85,7 @@ class Worker:
         env = make_env(
             spec.task, episode_steps=spec.episode_steps, render=spec.render, seed=_derived_seed(spec.seed, worker_id, 1)
         )
-        self.env = observe_stage(env, spec.track_stage)
+        self.env = observe_stage(use_fast_contacts(env), spec.track_stage)  # the same steps, faster
         obs_dim = self.env.observation_space.shape[0]
         action_dim = self.env.action_space.shape[0]
         self.policy = DDPGAgent(
