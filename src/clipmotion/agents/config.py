@@ -52,9 +52,11 @@ class DDPGConfig:
     """Adam learning rate of actor, critics and encoder (DrQ-v2: 1e-4)."""
     discount: float = 0.99
     """γ of the TD target."""
-    n_step: int = 1
+    n_step: int = 3
     """Rewards summed in the TD target, ``y = Σ_{i<n} γⁱ r_{t+i} + γⁿ · min_k Q̄_k(s_{t+n}, ·)``
-    (never across an episode's end); 1 = the one-step target, DrQ-v2: 3."""
+    (never across an episode's end); 1 = the one-step target. 3 as in DrQ-v2: in
+    ``results/progress-100k`` n = 3 solved drawer-open and plate-slide-side where n = 1 solved
+    neither (see the README)."""
     tau: float = 0.01
     """Polyak rate: θ̄ ← (1 − τ)·θ̄ + τ·θ after every update (DrQ-v2: 0.01)."""
     action_l2: float = 1e-3
