@@ -4,7 +4,7 @@ Every module under ``src/clipmotion`` is parsed (not imported), and every import
 counts, also those inside functions (lazy imports are still dependencies) and
 ``importlib.import_module("clipmotion...")`` with a literal name. The layers, lowest first,
 are the stages of the data flow (docs/DESIGN.md); the top-level ``clipmotion/__init__.py``
-belongs to no layer, nor do the helpers every layer may use (``clipmotion/errors.py``,
+belongs to no layer, nor do the helpers every layer may use (``clipmotion/errors.py``, ``clipmotion/seeds.py``,
 ``clipmotion/files.py``), which import nothing of the package.
 """
 

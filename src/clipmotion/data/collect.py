@@ -60,6 +60,7 @@ from clipmotion.data.rollout import rollout
 from clipmotion.envs import CAMERAS, DEFAULT_CAMERA, PAPER_EPISODE_STEPS, RenderConfig, make_env
 from clipmotion.files import atomic_write_json
 from clipmotion.rewards import LABELLER_VERSION, MotionLabeller
+from clipmotion.seeds import derived_rng, derived_seed
 from clipmotion.tasks import TaskSpec, load_task
 
 BACKENDS = ("inprocess", "ray")
@@ -129,7 +130,7 @@ class CollectConfig:
 
 def episode_seed(seed: int, episode: int) -> int:
     """The env seed of episode ``episode`` of a dataset with seed ``seed``."""
-    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+    return derived_seed(seed, episode)
 
 
 @dataclass(frozen=True)
@@ -176,7 +177,7 @@ class ShardCollector:
         """Collect episode ``index`` of the dataset (a function of the config and ``index``)."""
         seed = episode_seed(self.config.seed, index)
         name = self.mix.policy_for(index)
-        policy = self._policy(name, np.random.default_rng(np.random.SeedSequence([self.config.seed, index, 1])))
+        policy = self._policy(name, derived_rng(self.config.seed, index, 1))
         self.env.sim.seed(seed)  # Metaworld picks the reset's variation with this generator
         ep = rollout(self.env, policy, seed=None, render=True)
         assert ep.frames is not None

@@ -23,6 +23,7 @@ from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
 from clipmotion.experiments.rewards import build_reward
 from clipmotion.rewards import Transitions
+from clipmotion.seeds import derived_seed
 
 BACKENDS = ("inprocess", "ray")
 
@@ -70,10 +71,6 @@ class EpisodeData:
         return len(self.action)
 
 
-def _derived_seed(*parts: int) -> int:
-    return int(np.random.SeedSequence(list(parts)).generate_state(1)[0])
-
-
 class Worker:
     """One env and an actor-only agent; collects one episode per :meth:`collect` call."""
 
@@ -83,7 +80,7 @@ class Worker:
         :class:`RayWorker` in a Ray actor)."""
         self.spec, self.worker_id = spec, worker_id
         env = make_env(
-            spec.task, episode_steps=spec.episode_steps, render=spec.render, seed=_derived_seed(spec.seed, worker_id, 1)
+            spec.task, episode_steps=spec.episode_steps, render=spec.render, seed=derived_seed(spec.seed, worker_id, 1)
         )
         self.env = observe_stage(use_fast_contacts(env), spec.track_stage)  # the same steps, faster
         obs_dim = self.env.observation_space.shape[0]
@@ -92,10 +89,10 @@ class Worker:
             obs_dim,
             action_dim,
             DDPGConfig.from_dict(spec.agent),
-            seed=_derived_seed(spec.seed, worker_id, 2),
+            seed=derived_seed(spec.seed, worker_id, 2),
             actor_only=True,
         )
-        self.rng = np.random.default_rng(_derived_seed(spec.seed, worker_id, 3))
+        self.rng = np.random.default_rng(derived_seed(spec.seed, worker_id, 3))
         self.reward_model = None
         if spec.render is not None:
             self.reward_model = build_reward(spec.reward, self.env.task, spec.reward_options)

@@ -35,6 +35,7 @@ from clipmotion.experiments.rewards import build_reward, observes_stage
 from clipmotion.experiments.run_dir import REPLAY, CheckpointError, RunDir, load_checkpoint, read_checkpoint_file
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
 from clipmotion.rewards import RewardModel, stage_dim
+from clipmotion.seeds import eval_seed, replay_rng
 from clipmotion.tasks import load_task
 
 
@@ -235,13 +236,13 @@ class Trainer:
         obs_dim, action_dim = self.task.obs_dim + stage_dim(self.reward_model), ACTION_DIM
         self.agent = DDPGAgent(obs_dim, action_dim, cfg.agent, seed=cfg.seed)
         self.buffer = ReplayBuffer(cfg.capacity, obs_dim, action_dim, reward_name=cfg.reward)
-        self.rng = np.random.default_rng([cfg.seed, 4])
+        self.rng = replay_rng(cfg.seed)
         self.samples = self.episodes = self.updates = 0
         self.wall_s = 0.0
         self.rows: list[dict[str, Any]] = []
         self.last_train_return: float | None = None  # no training episode yet
         self.evaluator = Evaluator(
-            self.task, cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=1_000_000 + cfg.seed,
+            self.task, cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
             track_stage=spec.track_stage,
         )  # fmt: skip
         self.sampler = make_sampler(cfg.backend, spec, cfg.workers, cfg.ray_num_cpus or cfg.workers)
@@ -423,7 +424,7 @@ def evaluate_checkpoint(
     agent = DDPGAgent(task.obs_dim + extra, ACTION_DIM, cfg.agent, seed=cfg.seed)
     agent.load_state_dict(agent_state)
     evaluator = Evaluator(
-        task, episodes or cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=1_000_000 + cfg.seed,
+        task, episodes or cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
         track_stage=extra > 0,
     )  # fmt: skip
     try:

@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 from clipmotion.envs import RenderConfig
 from clipmotion.files import atomic_write
+from clipmotion.seeds import epoch_seed
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import (
     ImageClassifier,
@@ -351,7 +352,7 @@ def finetune(
                              steps_per_epoch, config):  # fmt: skip
         log(line)
     for epoch in range(start_epoch, config.epochs):
-        gen = torch.Generator().manual_seed(config.seed * 100_003 + epoch)
+        gen = torch.Generator().manual_seed(epoch_seed(config.seed, epoch))
         order, t0 = _sample(y_train, k, per_epoch, config.balanced, gen), time.perf_counter()
         losses, correct, seen = _train_epoch(model, train, y_train, order, tokens, opt, sched, steps_per_epoch,
                                              config.batch_size, amp, f"epoch {epoch + 1}/{config.epochs}" if progress
