@@ -127,7 +127,7 @@ def profile(runs: dict[str, Callable[[int], None]], updates: int) -> dict[str, d
     return out
 
 
-def main() -> None:
+def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--repeats", type=int, default=5)
@@ -142,6 +142,11 @@ def main() -> None:
     p.add_argument("--no-sb3", action="store_true", help="ours only (no ratios)")
     p.add_argument("--profile", action="store_true", help="print ms per update by op group instead")
     p.add_argument("--json", help="also write the results here")
+    return p
+
+
+def main() -> None:
+    p = _parser()
     args = p.parse_args()
     variants = [v for v in args.variants.split(",") if v]
     unknown = sorted(set(variants) - set(VARIANTS))
@@ -173,8 +178,18 @@ def main() -> None:
         "median_updates_per_s": {k: round(statistics.median(v), 1) for k, v in rates.items()},
         "all_updates_per_s": {k: [round(x, 1) for x in v] for k, v in rates.items()},
     }
+    out.update(_ratios(rates))
+    print(json.dumps(out, indent=1))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
+
+
+def _ratios(rates: dict[str, list[float]]) -> dict[str, dict[str, float]]:
+    """Per-repeat ratios (side by side), then their medians: to SB3 and over our fp32 eager."""
+    out: dict[str, dict[str, float]] = {}
     base = rates.get("sb3_td3")
-    if base:  # ratio per repeat (side by side), then the median
+    if base:
         out["median_ratio_to_sb3"] = {
             k: round(statistics.median(r / b for r, b in zip(v, base, strict=True)), 2)
             for k, v in rates.items()
@@ -186,10 +201,7 @@ def main() -> None:
             for k, v in rates.items()
             if k.startswith("clipmotion_")
         }
-    print(json.dumps(out, indent=1))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
+    return out
 
 
 if __name__ == "__main__":
