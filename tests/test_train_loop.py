@@ -171,10 +171,10 @@ def test_frame_reward_models_are_evaluated_at_collection_and_only_rewards_stored
     assert FrameReward.calls == [(50, 32, 32, 3), (50, 32, 32, 3)]  # one batch per episode, T frames of s
     # the stored rewards are the model's on the rendered frames: replay the first episode and render it
     from clipmotion.envs import make_env
-    from clipmotion.experiments.sampling import _derived_seed
+    from clipmotion.seeds import derived_seed
 
-    env = make_env(TASK, episode_steps=50, render={"size": 32, "camera": "corner2"}, seed=_derived_seed(0, 0, 1))
-    env.reset(seed=int(np.random.default_rng(_derived_seed(0, 0, 3)).integers(2**31)))
+    env = make_env(TASK, episode_steps=50, render={"size": 32, "camera": "corner2"}, seed=derived_seed(0, 0, 1))
+    env.reset(seed=int(np.random.default_rng(derived_seed(0, 0, 3)).integers(2**31)))
     frames = [env.render()]
     for a in t.buffer.action[:50]:
         env.step(a)
