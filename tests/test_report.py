@@ -239,3 +239,50 @@ def test_read_metrics_names_the_file_and_line(tmp_path):
     assert read_metrics(p, require=("samples",)) == [{"samples": "0", "success_rate": "0.0"}]
     with pytest.raises(MetricsError, match=r"needs columns 'samples' and 'episodes'"):
         read_metrics(p, require=("samples", "episodes"))
+
+
+def _with_agent(run, **agent):
+    config = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**config, "agent": agent}))
+
+
+def test_split_by_a_config_field_groups_variants_side_by_side(tmp_path):
+    root = tmp_path / "runs"
+    for precision, base in (("fp32", [0.2, 0.5, 0.9]), ("bf16", [0.1, 0.4, 0.8])):
+        for seed, off in enumerate(OFFSETS):
+            run = make_run(root / precision, "button-press-v3", "motion-state", seed, [b + off for b in base])
+            _with_agent(run, precision=precision, compile=precision == "bf16")
+    with pytest.raises(ReportError, match="a second run of button-press-v3 / motion-state / seed 0"):
+        load_groups(root)  # unsplit, the variants' seeds collide
+    groups = load_groups(root, split=("agent.precision", "agent.compile"))
+    fp32, bf16 = "motion-state (precision=fp32, compile=False)", "motion-state (precision=bf16, compile=True)"
+    assert set(groups) == {("button-press-v3", fp32), ("button-press-v3", bf16)}
+    assert groups[("button-press-v3", bf16)].seeds == [0, 1, 2, 3, 4]
+    stats = group_stats(groups[("button-press-v3", bf16)], np.random.default_rng(0))
+    assert stats.mean == pytest.approx([0.1, 0.4, 0.8])
+
+    text = write_report(root, tmp_path / "out", split=("agent.precision", "agent.compile"), baseline=fp32).read_text()
+    assert f"Does anything beat {fp32}?" in text
+    row = next(line for line in text.splitlines() if line.startswith(f"| {bf16} | {fp32} |"))
+    assert "| 1 | 5 / 5 | 150K |" in row  # one task, five seeds each, at the last evaluation
+    assert "grouped by (task, reward, `agent.precision`, `agent.compile`)" in text
+
+
+def test_split_and_baseline_errors_name_what_is_there(tmp_path):
+    root = tmp_path / "runs"
+    _with_agent(make_run(root, "button-press-v3", "motion-state", 0, [0.1, 0.2, 0.3]), precision="fp32")
+    with pytest.raises(ReportError, match=r"no field 'agent.width' to split by \(keys at agent: precision\)"):
+        load_groups(root, split=("agent.width",))
+    with pytest.raises(ReportError, match=r"no field 'trainer.x' to split by \(keys at the top level: agent, reward"):
+        load_groups(root, split=("trainer.x",))
+    with pytest.raises(ReportError, match=r"--baseline 'fp32' is none of the groups' rewards: 'motion-state'"):
+        write_report(root, tmp_path / "out", baseline="fp32")
+
+
+def test_report_cli_parses_split_fields():
+    from clipmotion.cli import build_parser
+
+    args = build_parser().parse_args(["report", "runs", "--split", "agent.precision, agent.compile"])
+    assert args.split == ("agent.precision", "agent.compile") and args.baseline == "default"
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["report", "runs", "--split", " , "])

@@ -67,7 +67,8 @@ def regenerate(repo: Path, report: str, tmp: Path) -> tuple[list[str], list[str]
         (tmp / "tree" / f).parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(repo / f, tmp / "tree" / f)
     anchors = repo / args.anchors if args.anchors else None
-    new = write_report(tmp / "tree" / args.runs, tmp / "out", args.metric, anchors, seed=args.seed, reps=args.bootstrap)
+    new = write_report(tmp / "tree" / args.runs, tmp / "out", args.metric, anchors, seed=args.seed, reps=args.bootstrap,
+                       split=args.split, baseline=args.baseline)  # fmt: skip
     return tables((repo / report).read_text()), tables(new.read_text())
 
 

@@ -16,10 +16,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default %(default)s)")
     p.add_argument("--anchors", help="folder of published curves <algo>-<task>.csv (default: the shipped ones)")
     p.add_argument("--bootstrap", type=int, default=1000, help="bootstrap replicates (rliable; default %(default)s)")
+    p.add_argument("--split", type=_fields, default=(),
+                   help="comma-separated config fields (e.g. agent.precision,agent.compile) whose values "
+                        "split each (task, reward) into groups shown side by side")  # fmt: skip
+    p.add_argument("--baseline", default="default",
+                   help="the group the others are compared with (probability of improvement); with --split "
+                        "a labelled one, e.g. 'motion-state (precision=fp32)' (default %(default)s)")  # fmt: skip
     p.set_defaults(func=run)
 
 
+def _fields(text: str) -> tuple[str, ...]:
+    fields = tuple(f.strip() for f in text.split(",") if f.strip())
+    if not fields:
+        raise argparse.ArgumentTypeError("--split needs at least one config field, e.g. agent.precision")
+    return fields
+
+
 def run(args: argparse.Namespace) -> int:
-    path = write_report(args.runs, args.out, args.metric, args.anchors, seed=args.seed, reps=args.bootstrap)
+    path = write_report(args.runs, args.out, args.metric, args.anchors, seed=args.seed, reps=args.bootstrap,
+                        split=args.split, baseline=args.baseline)  # fmt: skip
     print(f"wrote {path} and its plots in {path.parent}")
     return 0

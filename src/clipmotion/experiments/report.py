@@ -82,8 +82,32 @@ class Group:
 # ------------------------------------------------------------------ reading runs
 
 
-def read_run(run: Path, metric: str = "success_rate") -> Curve:
-    """One run folder's curve; a missing or malformed file is a :class:`ReportError`."""
+def config_value(config: dict[str, Any], field: str, source: Path) -> Any:
+    """The value at a dotted path of a run's config (``agent.precision``); a :class:`ReportError`
+    that lists the keys there if it is missing."""
+    value: Any = config
+    for i, key in enumerate(field.split(".")):
+        if not isinstance(value, dict) or key not in value:
+            where = ".".join(field.split(".")[:i]) or "the top level"
+            known = ", ".join(sorted(value)) if isinstance(value, dict) else "none (not a mapping)"
+            raise ReportError(f"{source}: no field {field!r} to split by (keys at {where}: {known})")
+        value = value[key]
+    return value
+
+
+def split_label(reward: str, config: dict[str, Any], split: Sequence[str], source: Path) -> str:
+    """``reward`` with the values of the ``split`` fields appended: "motion-state (precision=bf16)"."""
+    if not split:
+        return reward
+    parts = [f"{f.rsplit('.', 1)[-1]}={config_value(config, f, source)}" for f in split]
+    return f"{reward} ({', '.join(parts)})"
+
+
+def read_run(run: Path, metric: str = "success_rate", split: Sequence[str] = ()) -> Curve:
+    """One run folder's curve; a missing or malformed file is a :class:`ReportError`.
+
+    With ``split`` (dotted config fields), the curve's reward is labelled with their values,
+    so that runs differing in them form separate groups (see :func:`split_label`)."""
     config_path, metrics_path = run / "config.json", run / "metrics.csv"
     try:
         config = json.loads(config_path.read_text())
@@ -115,7 +139,8 @@ def read_run(run: Path, metric: str = "success_rate") -> Curve:
         raise ReportError(f"{metrics_path}: 'samples' must strictly increase (one row per evaluation)")
     if len(s) and not np.all((s >= 0) & (s <= 1)):
         raise ReportError(f"{metrics_path}: {metric} must lie in [0, 1]")
-    return Curve(str(config["task"]), str(config["reward"]), int(config["seed"]), np.array(samples), s, run)
+    reward = split_label(str(config["reward"]), config, split, config_path)
+    return Curve(str(config["task"]), reward, int(config["seed"]), np.array(samples), s, run)
 
 
 def find_runs(root: Path) -> list[Path]:
@@ -129,12 +154,12 @@ def find_runs(root: Path) -> list[Path]:
     return runs
 
 
-def load_groups(root: Path, metric: str = "success_rate") -> dict[tuple[str, str], Group]:
+def load_groups(root: Path, metric: str = "success_rate", split: Sequence[str] = ()) -> dict[tuple[str, str], Group]:
     if metric not in SUCCESS_METRICS:
         raise ReportError(f"unknown metric {metric!r}; allowed: {', '.join(SUCCESS_METRICS)}")
     groups: dict[tuple[str, str], Group] = {}
     for run in find_runs(Path(root)):
-        c = read_run(run, metric)
+        c = read_run(run, metric, split)
         if len(c.samples) == 0:
             continue  # started, not yet evaluated
         g = groups.setdefault((c.task, c.reward), Group(c.task, c.reward))
@@ -656,8 +681,15 @@ def write_report(
     anchors: str | Path | None = None,
     seed: int = 0,
     reps: int = 1000,
+    split: Sequence[str] = (),
+    baseline: str = "default",
 ) -> Path:
     """Write ``REPORT.md`` and its PNGs into ``out`` (default: ``root``); returns the report path.
+
+    ``split``: dotted config fields (``agent.precision``) whose values split a (task, reward)
+    into separate groups, drawn and tabled side by side as if they were rewards.
+    ``baseline``: the group label every other is compared with by the probability of
+    improvement (with ``split``, a labelled one such as "motion-state (precision=fp32)").
 
     The same runs, ``seed`` and ``reps`` give the same tables (the regeneration test of
     ``results/`` relies on it): the one generator is drawn from in a fixed order — the
@@ -667,23 +699,26 @@ def write_report(
     root = Path(root)
     out = Path(out) if out else root
     out.mkdir(parents=True, exist_ok=True)
-    groups = load_groups(root, metric)
+    groups = load_groups(root, metric, split)
     if not groups:
         raise ReportError(f"{root}: no run has an evaluation yet")
+    labels = sorted({r for _, r in groups})
+    if baseline != "default" and baseline not in labels:
+        raise ReportError(f"--baseline {baseline!r} is none of the groups' rewards: {', '.join(map(repr, labels))}")
     rng = np.random.default_rng(seed)
     stats = [group_stats(groups[k], rng, reps) for k in sorted(groups)]
     anchor_dir = Path(anchors) if anchors else None
     curves_png = plot_curves(stats, out, anchor_dir, metric)
     aggs = aggregate(groups, rng, reps)
     agg_png = plot_aggregate(aggs, out)
-    gains = improvements(groups, rng, reps)
+    gains = improvements(groups, rng, reps, baseline)
     profs = profiles(groups, rng, reps)
     prof_png = plot_profiles(profs, out)
 
     table = _Table(stats)
     lines = [
-        *_intro_lines(root, metric, stats, seed, reps),
-        *_improvement_lines(gains),
+        *_intro_lines(root, metric, stats, seed, reps, split),
+        *_improvement_lines(gains, baseline),
         *_curve_lines(curves_png),
         *_final_lines(table, rng, reps),
         *_reach_lines(table),
@@ -711,7 +746,13 @@ class _Table:
         ]
 
 
-def _intro_lines(root: Path, metric: str, stats: list[GroupStats], seed: int, reps: int) -> list[str]:
+def _intro_lines(
+    root: Path, metric: str, stats: list[GroupStats], seed: int, reps: int, split: Sequence[str] = ()
+) -> list[str]:
+    split_line = (
+        [f"Runs are grouped by (task, reward, {', '.join(f'`{f}`' for f in split)}): the config values "
+         "follow the reward's name.", ""] if split else []
+    )  # fmt: skip
     return [
         "# CLIP-Motion experiment report",
         "",
@@ -719,12 +760,18 @@ def _intro_lines(root: Path, metric: str, stats: list[GroupStats], seed: int, re
         f"{len(stats)} (task, reward) groups. All intervals: 95% stratified percentile bootstrap "
         f"(rliable, {reps} replicates, seed {seed}); with one seed the interval is the point itself.",
         "",
+        *split_line,
     ]
 
 
-def _improvement_lines(gains: list[Improvement]) -> list[str]:
+def _improvement_lines(gains: list[Improvement], baseline: str = "default") -> list[str]:
+    title = (
+        "Does a motion reward beat the default reward?"
+        if baseline == "default"
+        else f"Does anything beat {REWARD_LABEL.get(baseline, baseline)}?"
+    )
     lines = [
-        "## Does a motion reward beat the default reward? (probability of improvement)",
+        f"## {title} (probability of improvement)",
         "",
         "P(X > Y): on a task drawn uniformly from the tasks both rewards ran, the chance that a run of X "
         "ends with a higher success rate than a run of Y, ties counting half (rliable's probability of "
@@ -741,7 +788,7 @@ def _improvement_lines(gains: list[Improvement]) -> list[str]:
             f"**{g.p:.2f}** [{g.lo:.2f}, {g.hi:.2f}] |"
         )
     if not gains:
-        lines.append("| — | — | — | — | — | no reward shares a task with the default reward |")
+        lines.append(f"| — | — | — | — | — | no reward shares a task with {REWARD_LABEL.get(baseline, baseline)} |")
     return lines
 
 

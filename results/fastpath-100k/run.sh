@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Issue 11 item 5: does the fast path learn like fp32 eager? motion-state, 100K samples,
+# the progress-100k agent (hidden 128, 25 updates per episode, n_step 3), one variant:
+#   fp32        precision fp32, eager          -> results/fastpath-100k/fp32/
+#   bf16-compiled  precision bf16, torch.compile -> results/fastpath-100k/bf16-compiled/
+# Usage: results/fastpath-100k/run.sh VARIANT "task1 task2" ["0 1 2"]
+# Each trial's config.json + metrics.csv is committed as soon as it finishes.
+set -u
+VARIANT=$1; TASKS=$2; SEEDS=${3:-0}
+case $VARIANT in
+  fp32) FAST='"precision": "fp32", "compile": false' ;;
+  bf16-compiled) FAST='"precision": "bf16", "compile": true' ;;
+  *) echo "unknown variant $VARIANT (fp32, bf16-compiled)" >&2; exit 2 ;;
+esac
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+OUT=results/fastpath-100k/$VARIANT
+T="{\"updates_per_episode\": 25, \"warmup_samples\": 5000, \"eval_episodes\": 10, \"agent\": {\"hidden_dim\": 128, \"std_decay_samples\": 100000, \"n_step\": 3, $FAST}}"
+CM=${CLIPMOTION:-$ROOT/.venv/bin/clipmotion}
+for seed in $SEEDS; do
+  for task in $TASKS; do
+    cd "$ROOT"
+    start=$(date +%s)
+    "$CM" grid --tasks "$task" --rewards motion-state --seeds "$seed" --steps 100000 --eval-every 10000 --out "$OUT" --train "$T"
+    echo "$task seed $seed $VARIANT: $(( $(date +%s) - start )) s wall" >> "$OUT/wall-times.txt"
+    files=$(git ls-files --others --modified --exclude-standard "$OUT" | grep -E '(config\.json|metrics\.csv|grid\.json|wall-times\.txt)$')
+    if [ -n "$files" ]; then
+      for i in 1 2 3 4 5; do
+        git add $files && git commit -q -m "results/fastpath-100k: $task motion-state $VARIANT seed $seed" -- $files && break
+        sleep 3
+      done
+    fi
+  done
+done
