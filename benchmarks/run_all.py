@@ -37,6 +37,18 @@ BENCHMARKS: dict[str, list[str]] = {
         '{"updates_per_episode": 25, "warmup_samples": 1000, "eval_every": 1000, "eval_episodes": 1, '
         '"agent": {"hidden_dim": 128, "n_step": 3}}',
     ],
+    "seed_batch": [
+        "bench_seed_batch.py",
+        "--seeds",
+        "2",
+        "--samples",
+        "1500",
+        "--repeats",
+        "1",
+        "--train",
+        '{"updates_per_episode": 10, "warmup_samples": 500, "eval_episodes": 1, "eval_horizon": 100, '
+        '"agent": {"hidden_dim": 64}}',
+    ],
     "end_to_end": ["bench_end_to_end.py", "--samples", "1000", "--warmup", "500", "--repeats", "1"],
 }
 """name → script and its small-size arguments."""

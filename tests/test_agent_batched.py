@@ -85,3 +85,30 @@ def test_seeds_do_not_leak_into_each_other() -> None:
         other[1] = seed_batches(1, seed=100 + step)[0]
         ma, mb = a.update(stack_batches(batches), step), b.update(stack_batches(other), step)
         assert ma[0] == mb[0] and ma[2] == mb[2] and ma[1] != mb[1]
+
+
+def test_from_agents_is_the_inverse_of_split_and_continues_identically() -> None:
+    """Stacking trained agents back (a resumed seed batch) gives the same next updates as before."""
+    batched = BatchedDDPG(OBS, ACT, CFG, seeds=SEEDS)
+    for step in range(20):
+        batched.update(stack_batches(seed_batches(len(SEEDS), seed=step)), step)
+    restacked = BatchedDDPG.from_agents(batched.split(), SEEDS)
+    for a, b in zip(restacked.split(), batched.split(), strict=True):
+        for x, y in zip(agent_tensors(a), agent_tensors(b), strict=True):
+            torch.testing.assert_close(x, y, rtol=0, atol=0)
+    for step in range(20, 30):
+        per_seed = stack_batches(seed_batches(len(SEEDS), seed=step))
+        assert restacked.update(per_seed, step) == batched.update(per_seed, step)
+
+
+def test_from_agents_of_fresh_agents_and_actor_states() -> None:
+    agents = [DDPGAgent(OBS, ACT, CFG, seed=s) for s in SEEDS]
+    batched = BatchedDDPG.from_agents(agents, SEEDS)  # no update yet: no Adam moments
+    assert not batched.critic_opt.state and not batched.actor_opt.state
+    for state, agent in zip(batched.actor_states(), agents, strict=True):
+        expected = agent.actor_state()
+        assert state.keys() == expected.keys()
+        for k in state:
+            torch.testing.assert_close(state[k], expected[k], rtol=0, atol=0)
+    with pytest.raises(ValueError, match="2 agents for 3 seeds"):
+        BatchedDDPG.from_agents(agents[:2], SEEDS)

@@ -115,6 +115,20 @@ def _stack_into(batched: nn.Module, singles: Sequence[nn.Module]) -> None:
             dst.bias.copy_(torch.stack([s.bias for s in srcs], dim=1).flatten(0, 1))
 
 
+def _moment_copy(module: nn.Module) -> nn.Module:
+    return copy.deepcopy(module).requires_grad_(False)
+
+
+@torch.no_grad()
+def _moment_module(module: nn.Module, opt: torch.optim.Optimizer, key: str) -> nn.Module:
+    """A copy of ``module`` whose parameters hold Adam's ``key`` moment of each, so that the moments
+    can be stacked by :func:`_stack_into` exactly like the weights."""
+    out = _moment_copy(module)
+    for mine, theirs in zip(out.parameters(), module.parameters(), strict=True):
+        mine.copy_(opt.state[theirs][key])
+    return out
+
+
 @torch.no_grad()
 def _split_from(batched: nn.Module, singles: Sequence[nn.Module]) -> None:
     """The inverse of :func:`_stack_into`: seed ``i``'s members of ``batched`` into ``singles[i]``."""
@@ -176,6 +190,7 @@ class BatchedDDPG(DDPGAgent):
         self._actor_params = list(self.actor.parameters())
         self._critic_params = list(self.critic.parameters())
         self._target_params = list(self.critic_target.parameters())
+        self._actor_shells: list[DDPGAgent] | None = None
         self._critic_loss: CompiledOnce | None = None
         self._actor_loss: CompiledOnce | None = None
         if cfg.compile:
@@ -185,6 +200,40 @@ class BatchedDDPG(DDPGAgent):
     @property
     def n(self) -> int:
         return len(self.seeds)
+
+    @classmethod
+    def from_agents(cls, agents: Sequence[DDPGAgent], seeds: Sequence[int]) -> BatchedDDPG:
+        """The inverse of :meth:`split`: N plain agents (e.g. resumed from their checkpoints) stacked,
+        with their target networks, Adam moments and RNG states."""
+        first = agents[0]
+        if len(agents) != len(seeds):
+            raise ValueError(f"{len(agents)} agents for {len(seeds)} seeds")
+        batched = cls(first.obs_dim, first.action_dim, first.config, seeds, device=first.device)
+        for name in ("encoder", "actor", "critic", "critic_target"):
+            _stack_into(getattr(batched, name), [getattr(a, name) for a in agents])
+        for i, a in enumerate(agents):
+            batched.noise_rngs[i].bit_generator.state = a.noise_rng.bit_generator.state
+            batched.update_generators[i].set_state(a.update_generator.get_state())
+        for modules, opt_name in ((("encoder", "critic"), "critic_opt"), (("actor",), "actor_opt")):
+            opts = [getattr(a, opt_name) for a in agents]
+            if any(p not in opt.state for a, opt in zip(agents, opts, strict=True) for n in modules
+                   for p in getattr(a, n).parameters()):  # fmt: skip
+                continue  # no update yet: Adam has no moments to carry over
+            params = [p for n in modules for p in getattr(batched, n).parameters()]
+            step = opts[0].state[next(getattr(first, modules[0]).parameters())]["step"]
+            state: dict[nn.Parameter, dict[str, torch.Tensor]] = {p: {"step": step.clone()} for p in params}
+            for key in ("exp_avg", "exp_avg_sq"):
+                moments = []
+                for n in modules:  # the moments stacked exactly like the weights they belong to
+                    stacked = _moment_copy(getattr(batched, n))
+                    _stack_into(
+                        stacked, [_moment_module(getattr(a, n), opt, key) for a, opt in zip(agents, opts, strict=True)]
+                    )
+                    moments += list(stacked.parameters())
+                for p, value in zip(params, moments, strict=True):
+                    state[p][key] = value.detach().clone()
+            getattr(batched, opt_name).state.update(state)
+        return batched
 
     @torch.inference_mode()
     def act(self, obs: np.ndarray, step: int, eval_mode: bool) -> np.ndarray:
@@ -221,6 +270,17 @@ class BatchedDDPG(DDPGAgent):
         values = {k: v.detach().tolist() for k, v in columns.items()}
         std = self.config.std(step)
         return [{**{k: v[i] for k, v in values.items()}, "std": std} for i in range(self.n)]
+
+    def actor_states(self) -> list[dict[str, torch.Tensor]]:
+        """Each seed's :meth:`DDPGAgent.actor_state` (encoder and actor weights, CPU copies), e.g. for
+        its sampler; cheaper than :meth:`split`, which also copies critics and optimiser state."""
+        if self._actor_shells is None:
+            self._actor_shells = [
+                DDPGAgent(self.obs_dim, self.action_dim, self.config, seed=s, actor_only=True) for s in self.seeds
+            ]
+        _split_from(self.encoder, [a.encoder for a in self._actor_shells])
+        _split_from(self.actor, [a.actor for a in self._actor_shells])
+        return [a.actor_state() for a in self._actor_shells]
 
     def update_critic(self, batch: Batch, step: int) -> tuple[dict[str, float], torch.Tensor]:
         raise NotImplementedError("BatchedDDPG updates through update(), which returns metrics per seed")

@@ -75,6 +75,10 @@ class GridConfig:
     ray_address: str | None = None
     """An existing Ray cluster to run on (``HOST:PORT`` or ``auto``); default: ``$RAY_ADDRESS``,
     else a local Ray started for the grid. Every node must see the grid folder at the same path."""
+    seeds_per_process: int = 1
+    """Seeds of one (task, reward) trained together in one process (one Ray trial), their agents
+    updated as one batched network (3 seeds: ~1.5× the updates/s of 3 processes on a core, see
+    BENCHMARKS.md); each seed keeps its own run folder, envs, replay buffer and RNG streams."""
     train: dict[str, Any] = field(default_factory=dict)
     """Further :class:`~clipmotion.experiments.trainer.TrainConfig` fields for every trial."""
 
@@ -82,6 +86,8 @@ class GridConfig:
         for name in ("tasks", "rewards", "seeds"):
             if not getattr(self, name):
                 raise ValueError(f"grid: {name} must not be empty")
+        if not isinstance(self.seeds_per_process, int) or self.seeds_per_process < 1:
+            raise ValueError(f"grid: seeds_per_process must be an integer >= 1, got {self.seeds_per_process!r}")
         for task in self.tasks:
             load_task(task)
         from clipmotion.experiments.trainer import TrainConfig
@@ -145,6 +151,25 @@ def trial_state(config: GridConfig, out: Path, trial: Trial) -> str:
     return "stale" if run.exists() else "new"
 
 
+def seed_jobs(config: GridConfig, out: Path, todo: list[Trial]) -> list[list[Trial]]:
+    """The trials to run, grouped into processes: up to ``seeds_per_process`` seeds of one (task,
+    reward) that start alike (all new, or all resuming from checkpoints at the same samples)."""
+    groups: dict[tuple, list[Trial]] = {}
+    for trial in todo:
+        start: tuple = ("new",)
+        if trial_state(config, out, trial) == "resume":
+            latest = RunDir(run_folder(out, trial)).latest_checkpoint()
+            start = ("resume", latest.name if latest else "")
+        groups.setdefault((trial.task, trial.reward, *start), []).append(trial)
+    k = config.seeds_per_process
+    return [trials[i : i + k] for trials in groups.values() for i in range(0, len(trials), k)]
+
+
+def job_name(job: list[Trial]) -> str:
+    first = job[0]
+    return first.name if len(job) == 1 else f"{first.task}/{first.reward}/seed{'+'.join(str(t.seed) for t in job)}"
+
+
 def check_models(config: GridConfig) -> dict[Trial, str]:
     """Trials whose image-model checkpoint is missing or unusable, with the reason."""
     problems: dict[Trial, str] = {}
@@ -167,6 +192,22 @@ def check_models(config: GridConfig) -> dict[Trial, str]:
     return problems
 
 
+def _prepare(path: Path, steps: int) -> str:
+    """``finished``, ``resume`` or ``new`` for a trial's run folder; a stale folder (metrics, no
+    checkpoint) is moved aside as ``seed<k>.stale-<n>`` first, so that it trains anew."""
+    if evaluated_samples(path) >= steps:
+        return "finished"
+    if has_checkpoint(path):
+        return "resume"
+    if path.exists():
+        n = 1
+        while path.with_name(f"{path.name}.stale-{n}").exists():
+            n += 1
+        path.rename(path.with_name(f"{path.name}.stale-{n}"))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return "new"
+
+
 def _train_one(
     trial_dict: dict[str, Any],
     run: str,
@@ -178,23 +219,53 @@ def _train_one(
 
     config = TrainConfig.from_dict(trial_dict)
     path = Path(run)
-    if evaluated_samples(path) >= config.steps:
-        return "finished"
-    if has_checkpoint(path):
-        trainer, state = Trainer.resume(path), "resumed"
-    else:
-        if path.exists():
-            n = 1
-            while path.with_name(f"{path.name}.stale-{n}").exists():
-                n += 1
-            path.rename(path.with_name(f"{path.name}.stale-{n}"))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        trainer, state = Trainer.create(config, path), "trained"
+    state = _prepare(path, config.steps)
+    if state == "finished":
+        return state
+    # resumed with the grid's budget: a grid rerun with a larger --steps extends its trials
+    trainer = Trainer.resume(path, steps=config.steps) if state == "resume" else Trainer.create(config, path)
     try:
         trainer.train(progress=progress, callback=report)
     finally:
         trainer.close()
-    return state
+    return "resumed" if state == "resume" else "trained"
+
+
+def _train_seeds(
+    trial_dicts: list[dict[str, Any]],
+    runs: list[str],
+    report: Callable[[dict[str, Any]], None] | None = None,
+    progress: bool = False,
+) -> list[str]:
+    """Several seeds of one (task, reward) in this process as one batch (:mod:`.seed_batch`); one
+    seed, or seeds that cannot share a batch (some to resume, some new), go one by one."""
+    from clipmotion.experiments.seed_batch import SeedBatchTrainer
+    from clipmotion.experiments.trainer import TrainConfig
+
+    configs = [TrainConfig.from_dict(d) for d in trial_dicts]
+    paths = [Path(r) for r in runs]
+    states = [_prepare(p, c.steps) for p, c in zip(paths, configs, strict=True)]
+    todo = [i for i, s in enumerate(states) if s != "finished"]
+    kinds = {states[i] for i in todo}
+    if len(todo) < 2 or len(kinds) > 1:
+        return [
+            _train_one(trial_dicts[i], runs[i], report, progress) if i in todo else "finished" for i in range(len(runs))
+        ]
+    if kinds == {"resume"}:
+        batch = SeedBatchTrainer.resume([paths[i] for i in todo], steps=configs[todo[0]].steps)
+    else:
+        batch = SeedBatchTrainer.create([configs[i] for i in todo], [paths[i] for i in todo])
+    callbacks = [None if report is None else _with_seed(report, configs[i].seed) for i in todo]
+    try:
+        batch.train(progress=progress, callbacks=callbacks)
+    finally:
+        batch.close()
+    done = "resumed" if kinds == {"resume"} else "trained"
+    return [done if i in todo else "finished" for i in range(len(runs))]
+
+
+def _with_seed(report: Callable[[dict[str, Any]], None], seed: int) -> Callable[[dict[str, Any]], None]:
+    return lambda row: report({**row, "seed": seed})
 
 
 def _tune_trainable(params: dict[str, Any]) -> None:
@@ -203,8 +274,8 @@ def _tune_trainable(params: dict[str, Any]) -> None:
     def report(row: dict[str, Any]) -> None:
         tune.report({k: v for k, v in row.items() if isinstance(v, (int, float))})
 
-    trial = params["trial"]
-    run = Path(trial["run"])
+    trials = params["trials"] if "trials" in params else [params["trial"]]  # "trial": grids before seed batches
+    run = Path(trials[0]["run"])
     if not run.parents[2].is_dir():  # <out>/runs, made by the driver before any trial starts
         import socket
 
@@ -212,7 +283,7 @@ def _tune_trainable(params: dict[str, Any]) -> None:
             f"grid folder {run.parents[3]} is not visible on node {socket.gethostname()}: on a Ray cluster, "
             "--out must be on a filesystem every node mounts at the same path"
         )
-    _train_one(trial["train"], str(run), report)
+    _train_seeds([t["train"] for t in trials], [t["run"] for t in trials], report)
 
 
 @dataclass
@@ -246,16 +317,18 @@ def run_grid(
         path = config.model_path(trial)
         return {"model": str(path.resolve())} if path else {}
 
+    jobs = seed_jobs(config, out, todo)
     if config.backend == "inprocess":
-        for i, trial in enumerate(todo, start=1):
-            log(f"grid: [{i}/{len(todo)}] {trial.name} ({trial_state(config, out, trial)})")
-            _train_one(config._trial_dict(trial, options(trial)), str(run_folder(out, trial)), progress=progress)
-    elif todo:
-        _run_tune(config, out, todo, options)
+        for i, job in enumerate(jobs, start=1):
+            log(f"grid: [{i}/{len(jobs)}] {job_name(job)} ({trial_state(config, out, job[0])})")
+            dicts = [config._trial_dict(t, options(t)) for t in job]
+            _train_seeds(dicts, [str(run_folder(out, t)) for t in job], progress=progress)
+    elif jobs:
+        _run_tune(config, out, jobs, options)
     return GridResult(todo, finished, problems)
 
 
-def _run_tune(config: GridConfig, out: Path, todo: list[Trial], options: Callable[[Trial], dict]) -> None:
+def _run_tune(config: GridConfig, out: Path, jobs: list[list[Trial]], options: Callable[[Trial], dict]) -> None:
     import ray
     from ray import tune
 
@@ -273,7 +346,7 @@ def _run_tune(config: GridConfig, out: Path, todo: list[Trial], options: Callabl
         # The experiment state knows which of its trials finished: restore it when the
         # trials still to run all belong to it (an interrupted grid); otherwise (a grid
         # with other trials) start a new experiment.
-        wanted = sorted(t.name for t in todo)
+        wanted = sorted(t.name for job in jobs for t in job)
         todo_file = storage / "trials.json"
         known = json.loads(todo_file.read_text()) if todo_file.is_file() else []
         if tune.Tuner.can_restore(str(path)) and set(wanted) <= set(known):
@@ -284,10 +357,13 @@ def _run_tune(config: GridConfig, out: Path, todo: list[Trial], options: Callabl
             storage.mkdir(parents=True, exist_ok=True)
             atomic_write_json(todo_file, wanted)
             space = {
-                "trial": tune.grid_search(
+                "trials": tune.grid_search(
                     [
-                        {"train": config._trial_dict(t, options(t)), "run": str(run_folder(out, t).resolve())}
-                        for t in todo
+                        [
+                            {"train": config._trial_dict(t, options(t)), "run": str(run_folder(out, t).resolve())}
+                            for t in job
+                        ]
+                        for job in jobs
                     ]
                 )
             }

@@ -27,7 +27,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
-from clipmotion.agents import DDPGAgent, DDPGConfig
+from clipmotion.agents import Batch, DDPGAgent, DDPGConfig
 from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, PAPER_EPISODE_STEPS, RenderConfig
 from clipmotion.experiments.evaluation import Evaluator
 from clipmotion.experiments.replay import ReplayBuffer
@@ -170,6 +170,22 @@ def _render_for(model: Any, cfg: TrainConfig) -> dict[str, Any]:
 
 STATE_KEYS = ("samples", "episodes", "updates", "wall_s", "rows", "last_train_return", "rng", "agent_noise", "workers")
 """The keys of a checkpoint's ``state.json`` that :meth:`Trainer._restore` reads."""
+
+
+class Round(NamedTuple):
+    """What one round of a run did: samples collected, updates made, their seconds, the last update's metrics."""
+
+    samples: int
+    updates: int
+    collect_s: float
+    update_s: float
+    metrics: dict[str, float]
+
+
+def progress_bar(total: int, initial: int) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="sample", dynamic_ncols=True)
 
 
 class LoadedCheckpoint(NamedTuple):
@@ -339,66 +355,88 @@ class Trainer:
     def _next_eval(self) -> int:
         return len(self.rows) * self.config.eval_every
 
+    @property
+    def evaluation_due(self) -> bool:
+        """Whether :meth:`finish_round` will evaluate (and checkpoint) now."""
+        return self.samples >= self._next_eval() or self.samples >= self.config.steps
+
     def train(self, progress: bool = False, callback: Callback | None = None) -> list[dict[str, Any]]:
         """Run until ``config.steps`` samples; returns the metrics rows."""
         cfg = self.config
         torch.set_num_threads(cfg.torch_threads)  # the learner's; set here, at the run's entry, not on construction
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=cfg.steps, initial=self.samples, unit="sample", dynamic_ncols=True)
+        bar = progress_bar(cfg.steps, self.samples) if progress else None
         start = time.perf_counter() - self.wall_s
         try:
             if not self.rows:
                 self._emit(self._evaluate(), callback)
             while self.samples < cfg.steps:
-                random = self.samples < cfg.warmup_samples
-                t0 = time.perf_counter()
-                episodes = self.sampler.collect(None if random else self.agent.actor_state(), self.samples)
-                t_collect = time.perf_counter() - t0
-                n_new = 0
-                for ep in episodes:
-                    rewards = self._add(ep)
-                    n_new += len(ep)
-                    self.episodes += 1
-                    self.last_train_return = float(rewards.sum())
-                    self.writer.add_scalar("charts/episode_return", self.last_train_return, self.samples + n_new)
-                    self.writer.add_scalar(
-                        "charts/episode_env_return", float(ep.env_reward.sum()), self.samples + n_new
-                    )
-                    self.writer.add_scalar("charts/episode_success", float(ep.success.any()), self.samples + n_new)
-                self.samples += n_new
+                n_new, n_episodes, t_collect = self.collect_round(None if self.warming_up else self.agent.actor_state())
                 metrics: dict[str, float] = {}
                 t1 = time.perf_counter()
-                n_updates = 0 if self.samples < cfg.warmup_samples else cfg.updates_per_episode * len(episodes)
+                n_updates = self.updates_due(n_episodes)
                 for _ in range(n_updates):
-                    batch = self.buffer.sample(
-                        cfg.batch_size, self.rng, n_step=cfg.agent.n_step, discount=cfg.agent.discount
-                    )
-                    metrics = self.agent.update(batch, self.samples)
-                self.updates += n_updates
-                t_update = time.perf_counter() - t1
-                self.wall_s = time.perf_counter() - start
-                for k, v in metrics.items():
-                    self.writer.add_scalar(f"losses/{k}", v, self.samples)
-                self.writer.add_scalar("charts/samples_per_s", n_new / max(t_collect, 1e-9), self.samples)
-                if n_updates:
-                    self.writer.add_scalar("charts/updates_per_s", n_updates / max(t_update, 1e-9), self.samples)
-                if self.samples >= self._next_eval() or self.samples >= cfg.steps:
-                    self._emit(self._evaluate(), callback)
-                if bar is not None:
-                    bar.update(n_new)
-                    last = self.rows[-1]["success_rate"] if self.rows else float("nan")
-                    bar.set_postfix(
-                        upd_s=f"{n_updates / max(t_update, 1e-9):.0f}" if n_updates else "-",
-                        updates=self.updates, success=f"{last:.0%}", refresh=False,
-                    )  # fmt: skip
+                    metrics = self.agent.update(self.sample_batch(), self.samples)
+                round_ = Round(n_new, n_updates, t_collect, time.perf_counter() - t1, metrics)
+                self.finish_round(round_, time.perf_counter() - start, callback, bar)
         finally:
             if bar is not None:
                 bar.close()
             self.writer.flush()
         return self.rows
+
+    # The steps of one round, in order; a trainer of several seeds (experiments/seed_batch.py)
+    # runs them for each of its seeds around one batched update.
+    @property
+    def warming_up(self) -> bool:
+        """Whether the next round still acts uniformly at random (and does not update)."""
+        return self.samples < self.config.warmup_samples
+
+    def collect_round(self, actor_state: dict[str, torch.Tensor] | None) -> tuple[int, int, float]:
+        """One episode from each sampler worker into the replay buffer (``actor_state`` None: random
+        actions); returns (new samples, episodes, seconds spent collecting)."""
+        t0 = time.perf_counter()
+        episodes = self.sampler.collect(actor_state, self.samples)
+        t_collect = time.perf_counter() - t0
+        n_new = 0
+        for ep in episodes:
+            rewards = self._add(ep)
+            n_new += len(ep)
+            self.episodes += 1
+            self.last_train_return = float(rewards.sum())
+            at = self.samples + n_new
+            self.writer.add_scalar("charts/episode_return", self.last_train_return, at)
+            self.writer.add_scalar("charts/episode_env_return", float(ep.env_reward.sum()), at)
+            self.writer.add_scalar("charts/episode_success", float(ep.success.any()), at)
+        self.samples += n_new
+        return n_new, len(episodes), t_collect
+
+    def updates_due(self, n_episodes: int) -> int:
+        """Updates after a round of ``n_episodes`` episodes (none until the warm-up is over)."""
+        return 0 if self.samples < self.config.warmup_samples else self.config.updates_per_episode * n_episodes
+
+    def sample_batch(self) -> Batch:
+        """One training batch from this run's replay buffer and replay RNG."""
+        cfg = self.config
+        return self.buffer.sample(cfg.batch_size, self.rng, n_step=cfg.agent.n_step, discount=cfg.agent.discount)
+
+    def finish_round(self, r: Round, wall_s: float, callback: Callback | None = None, bar: Any = None) -> None:
+        """Count the round's updates, log it, and evaluate + checkpoint when an evaluation is due."""
+        self.updates += r.updates
+        self.wall_s = wall_s
+        for k, v in r.metrics.items():
+            self.writer.add_scalar(f"losses/{k}", v, self.samples)
+        self.writer.add_scalar("charts/samples_per_s", r.samples / max(r.collect_s, 1e-9), self.samples)
+        if r.updates:
+            self.writer.add_scalar("charts/updates_per_s", r.updates / max(r.update_s, 1e-9), self.samples)
+        if self.evaluation_due:
+            self._emit(self._evaluate(), callback)
+        if bar is not None:
+            bar.update(r.samples)
+            last = self.rows[-1]["success_rate"] if self.rows else float("nan")
+            bar.set_postfix(
+                upd_s=f"{r.updates / max(r.update_s, 1e-9):.0f}" if r.updates else "-",
+                updates=self.updates, success=f"{last:.0%}", refresh=False,
+            )  # fmt: skip
 
     def _emit(self, row: dict[str, Any], callback: Callback | None) -> None:
         if callback is not None:
@@ -434,4 +472,4 @@ def evaluate_checkpoint(
     return {"checkpoint": path.name, "samples": state["samples"], **result.to_dict()}
 
 
-__all__ = ["METRIC_FIELDS", "TrainConfig", "Trainer", "evaluate_checkpoint"]
+__all__ = ["METRIC_FIELDS", "Round", "TrainConfig", "Trainer", "evaluate_checkpoint", "progress_bar"]
