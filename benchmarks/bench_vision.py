@@ -2,7 +2,8 @@
 
 * inference: image pairs per second, one episode (100 pairs) per batch, for the small
   config (64 px) and RN50-quickgelu at its default 224 px: uint8 frames in, labels out
-  (normalise + resize, image tower, cosine against the cached text embeddings);
+  (normalise + resize, image tower, cosine against the cached text embeddings), in fp32
+  and under bf16 autocast (``reward_options={"precision": "bf16"}``), alternating;
 * fine-tuning: pairs per second of a training step (forward both towers, backward,
   AdamW) at the given batch size.
 
@@ -41,19 +42,22 @@ def build(arch: str, size: int) -> ImageCLIP:
         return ImageCLIP.build(ModelConfig(arch, size, 2), RenderConfig(size, "corner2"), PretrainedSource("none"))
 
 
-def inference(arch: str, size: int, pairs: int, repeats: int) -> list[float]:
+def inference(arch: str, size: int, pairs: int, repeats: int) -> dict[str, list[float]]:
+    """Pairs/s in fp32 and under bf16 autocast (the CPU's matrix units), alternating."""
     model = build(arch, size).eval()
     rng = np.random.default_rng(0)
     frames = rng.integers(0, 256, (pairs + 1, size, size, 3), dtype=np.uint8)  # one episode
+    rates: dict[str, list[float]] = {"fp32": [], "bf16": []}
     with torch.no_grad():
         text = model.encode_text(tokenizer(arch)(TEXTS))
-        rates = []
         for r in range(repeats + 1):
-            t = time.perf_counter()
-            sim = model.encode_image(model.pixels(frames[:-1], frames[1:])) @ text.T
-            sim.argmax(1)
-            if r:  # the first is warm-up
-                rates.append(pairs / (time.perf_counter() - t))
+            for precision in rates:
+                t = time.perf_counter()
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
+                    image = model.encode_image(model.pixels(frames[:-1], frames[1:]))
+                (F.normalize(image.float(), dim=-1) @ text.T).argmax(1)
+                if r:  # the first is warm-up
+                    rates[precision].append(pairs / (time.perf_counter() - t))
     return rates
 
 
@@ -107,9 +111,15 @@ def main() -> None:
         ),
     ]
     for name, fn in runs:
-        rates = fn()
-        out[name] = {"median": statistics.median(rates), "runs": [round(r, 2) for r in rates]}
-        print(f"{name:<55} median {statistics.median(rates):8.1f}   runs {[round(r, 1) for r in rates]}", flush=True)
+        result = fn()
+        for variant, rates in (result.items() if isinstance(result, dict) else [("", result)]):
+            label = f"{name} {variant}".strip()
+            out[label] = {"median": statistics.median(rates), "runs": [round(r, 2) for r in rates]}
+            print(f"{label:<60} median {statistics.median(rates):8.1f}   runs {[round(r, 1) for r in rates]}", flush=True)
+        if isinstance(result, dict):
+            ratios = [b / f for b, f in zip(result["bf16"], result["fp32"], strict=True)]
+            out[f"{name} bf16/fp32"] = round(statistics.median(ratios), 2)
+            print(f"{name + ' bf16/fp32':<60} median ratio {statistics.median(ratios):.2f}", flush=True)
     out["loadavg_end"] = os.getloadavg()[0]
     print(
         f"threads {args.threads}, load average {out['loadavg_start']:.1f} -> {out['loadavg_end']:.1f}, "

@@ -146,6 +146,28 @@ def test_motion_image_reward_labels_by_argmax_and_rewards_i_over_n(trained, spli
         make_reward("motion-image", load_task("pick-place-v3"), model=str(path))
 
 
+def test_bf16_scoring_agrees_with_fp32(trained, splits):
+    """``precision="bf16"`` (autocast on the CPU's matrix units) moves similarities by bf16 rounding
+    only: the same labels on nearly every pair, and the reward option reaches the classifier."""
+    path, clf, _ = trained
+    o, o2 = splits[1].pairs(np.arange(200))
+    fp32 = clf.similarities(o, o2)
+    bf16 = clf.similarities(o, o2, precision="bf16")
+    assert bf16.dtype == np.float32 and bf16.shape == fp32.shape
+    assert np.abs(bf16 - fp32).max() < 0.05
+    margin = np.sort(fp32, axis=1)[:, -1] - np.sort(fp32, axis=1)[:, -2]
+    clear = margin > 0.05  # pairs whose arg-max is not a near-tie
+    assert clear.sum() > 20
+    np.testing.assert_array_equal(bf16.argmax(1)[clear], fp32.argmax(1)[clear])
+    reward = make_reward("motion-image", TASK, model=str(path), precision="bf16")
+    batch = Transitions(obs=np.zeros((200, 39)), next_obs=np.zeros((200, 39)), frames=o, next_frames=o2)
+    np.testing.assert_array_equal(reward.labels(batch), bf16.argmax(1))
+    with pytest.raises(ValueError, match="precision must be one of fp32, bf16, got 'fp16'"):
+        make_reward("motion-image", TASK, model=str(path), precision="fp16")
+    with pytest.raises(ValueError, match="precision must be one of fp32, bf16"):
+        clf.similarities(o, o2, precision="int8")
+
+
 def test_building_or_running_an_image_reward_leaves_the_thread_count_alone(trained, splits):
     """``threads`` applies while the model scores a batch; the process keeps its own setting."""
     path, clf, _ = trained

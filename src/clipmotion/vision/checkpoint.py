@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from safetensors import SafetensorError, safe_open
 from safetensors.torch import load_file, save_file
 
@@ -121,6 +122,10 @@ def read_card(path: str | Path) -> ModelCard:
     return ModelCard.from_json(meta[META_KEY], str(path))
 
 
+SCORE_PRECISIONS = ("fp32", "bf16")
+"""Precisions :meth:`ImageClassifier.similarities` scores in."""
+
+
 class ImageClassifier:
     """A trained image model with its task and tokenised class texts, ready to label frames."""
 
@@ -143,15 +148,26 @@ class ImageClassifier:
         return targets(self.task, state_labels, self.kind)
 
     @torch.no_grad()
-    def similarities(self, *frames: np.ndarray, batch_size: int = 256) -> np.ndarray:
-        """``(B, K)`` cosine similarities of the frames (B, H, W, 3 uint8 each) to the class texts."""
+    def similarities(self, *frames: np.ndarray, batch_size: int = 256, precision: str = "fp32") -> np.ndarray:
+        """``(B, K)`` cosine similarities of the frames (B, H, W, 3 uint8 each) to the class texts.
+
+        ``precision="bf16"``: the image and text towers under bf16 autocast (convolutions and
+        matmuls on the CPU's bf16 matrix units); the similarities come back as fp32.
+        """
+        if precision not in SCORE_PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(SCORE_PRECISIONS)}, got {precision!r}")
         self.model.eval()
-        text = self.model.encode_text(self.tokens.to(self.device))  # (K, E)
+        autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+        with autocast:
+            text = self.model.encode_text(self.tokens.to(self.device))  # (K, E)
+        text = F.normalize(text.float(), dim=-1)  # unit length in fp32 whatever the towers ran in
         out = []
         n = len(frames[0])
         for i in range(0, n, batch_size):
             x = self.model.pixels(*(f[i : i + batch_size] for f in frames))
-            out.append((self.model.encode_image(x) @ text.T).float().cpu())
+            with autocast:
+                image = self.model.encode_image(x)
+            out.append((F.normalize(image.float(), dim=-1) @ text.T).cpu())
         if not out:
             return np.zeros((0, len(self.names)), dtype=np.float32)
         return torch.cat(out).numpy()

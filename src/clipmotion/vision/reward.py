@@ -40,7 +40,7 @@ import torch
 from clipmotion.envs import RenderConfig
 from clipmotion.rewards import NO_LABEL, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
-from clipmotion.vision.checkpoint import ImageClassifier, load_model
+from clipmotion.vision.checkpoint import SCORE_PRECISIONS, ImageClassifier, load_model
 
 
 @contextmanager
@@ -68,9 +68,13 @@ class _ImageReward:
     kind = ""
 
     def __init__(self, task: TaskSpec, model: str | Path | None = None, device: str = "auto", batch_size: int = 256,
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, precision: str = "fp32") -> None:
         if model is None:
             raise ValueError(f"the {self.name!r} reward needs a trained image model: model=CKPT (--model CKPT)")
+        if precision not in SCORE_PRECISIONS:
+            raise ValueError(f"{self.name}: precision must be one of {', '.join(SCORE_PRECISIONS)}, got {precision!r}")
+        self.precision = precision
+        """``bf16``: score under bf16 autocast (the CPU's matrix units); ``fp32`` (default)."""
         self.threads = threads
         """torch threads while the model scores a batch (``None``: the process's setting)."""
         self.task = task
@@ -93,7 +97,7 @@ class _ImageReward:
         """The classifier's similarities for the frames ``which`` of the batch."""
         frames = self._frames(batch, *which)
         with _torch_threads(self.threads):
-            return self.classifier.similarities(*frames, batch_size=self.batch_size)
+            return self.classifier.similarities(*frames, batch_size=self.batch_size, precision=self.precision)
 
     def _frames(self, batch: Transitions, *which: str) -> list[np.ndarray]:
         out = []
