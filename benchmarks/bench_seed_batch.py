@@ -21,9 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import common  # noqa: F401  (MUJOCO_GL)
 import torch
 
+import common  # noqa: F401  (MUJOCO_GL)
 from clipmotion.experiments.seed_batch import SeedBatchTrainer
 from clipmotion.experiments.trainer import TrainConfig, Trainer
 

@@ -112,10 +112,12 @@ def main() -> None:
     ]
     for name, fn in runs:
         result = fn()
-        for variant, rates in (result.items() if isinstance(result, dict) else [("", result)]):
+        for variant, rates in result.items() if isinstance(result, dict) else [("", result)]:
             label = f"{name} {variant}".strip()
             out[label] = {"median": statistics.median(rates), "runs": [round(r, 2) for r in rates]}
-            print(f"{label:<60} median {statistics.median(rates):8.1f}   runs {[round(r, 1) for r in rates]}", flush=True)
+            print(
+                f"{label:<60} median {statistics.median(rates):8.1f}   runs {[round(r, 1) for r in rates]}", flush=True
+            )
         if isinstance(result, dict):
             ratios = [b / f for b, f in zip(result["bf16"], result["fp32"], strict=True)]
             out[f"{name} bf16/fp32"] = round(statistics.median(ratios), 2)
