@@ -239,3 +239,42 @@ def test_cli_finetune_and_eval_model(data_dir, tmp_path, capsys):
     assert (tmp_path / "ev" / "confusion.png").stat().st_size > 1000
     assert main(["eval-model", "--model", str(tmp_path / "missing.safetensors"), "--data", str(data_dir)]) == 2
     assert "checkpoint not found" in capsys.readouterr().err
+
+
+def test_eval_model_reports_agent_episodes_and_the_reward_gap(trained, data_dir, tmp_path, capsys):
+    """``--agent-data``: a dataset collected from a training run's agent, evaluated next to the
+    validation split, with the mean per-step reward of the model against the state labeller's."""
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.trainer import TrainConfig, Trainer
+    from clipmotion.vision.metrics import reward_agreement
+
+    path, clf, _ = trained
+    run = tmp_path / "agent-run"
+    cfg = TrainConfig(task=TASK.name, steps=200, episode_steps=50, updates_per_episode=2, warmup_samples=100,
+                      batch_size=32, eval_every=200, eval_episodes=1, eval_horizon=50,
+                      agent=DDPGConfig(hidden_dim=32, feature_dim=16))  # fmt: skip
+    trainer = Trainer.create(cfg, run)
+    trainer.train()
+    trainer.close()
+    agent_data = tmp_path / "agent-data"
+    collect(CollectConfig(task=TASK.name, samples=200, image_size=SIZE, episode_steps=50, episodes_per_shard=2,
+                          seed=1, policy_mix=f"agent:{run}=1"), agent_data, progress=False)  # fmt: skip
+    out = tmp_path / "ev"
+    assert main(["eval-model", "--model", str(path), "--data", str(tmp_path / "none"), "--out-dir", str(out)]) == 2
+    rc = main(["eval-model", "--model", str(path), "--data", str(data_dir), "--agent-data", str(agent_data),
+               "--out-dir", str(out)])  # fmt: skip
+    assert rc == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    agent = doc["agent_episodes"]
+    assert agent["n"] == 200 and agent["episodes"] == 4 and agent["split"] == "all"
+    assert set(agent["per_policy"]) == {f"agent:{run}"}
+    for part in (doc, agent):
+        r = part["reward"]
+        assert 0 <= r["model"] <= 1 and 0 <= r["state"] <= 1 and r["gap"] == pytest.approx(r["model"] - r["state"])
+    text = capsys.readouterr().out
+    assert "-- agent episodes" in text and "mean reward per step: model" in text
+    # the gap is the reward formula's: arg-max / n against label / n; ZSRM's goal probability against 1[goal]
+    sims = np.array([[0.9, 0.1, 0.0], [0.0, 0.2, 0.8]])
+    assert reward_agreement("motion", sims, np.array([0, 0]), 2, 1.0) == {"model": 0.5, "state": 0.0, "gap": 0.5}
+    z = reward_agreement("zsrm", np.array([[0.0, 0.0]]), np.array([1]), 1, 10.0)
+    assert z == {"model": 0.5, "state": 1.0, "gap": -0.5}

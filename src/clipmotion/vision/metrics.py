@@ -57,6 +57,23 @@ def report(y: np.ndarray, pred: np.ndarray, names: Sequence[str], policies: np.n
     return out
 
 
+def reward_agreement(kind: str, similarities: np.ndarray, targets: np.ndarray, n: int, tau: float) -> dict[str, float]:
+    """Mean per-step reward of an image model against the state labeller's on the same transitions.
+
+    ``motion``: the model's ``argmax / n`` against the state label's ``label / n`` (the
+    ``motion-image`` and ``motion-state`` rewards); ``zsrm``: the goal probability
+    ``sigmoid(τ·(cos_goal − cos_not))`` (the ``zsrm`` reward) against the state's goal
+    indicator. ``gap`` = model − state: an agent that finds the model's mistakes earns it.
+    """
+    sims, y = np.asarray(similarities, dtype=np.float64), np.asarray(targets)
+    if kind == "motion":
+        model, state = sims.argmax(1) / n, y / n
+    else:
+        model, state = 1.0 / (1.0 + np.exp(-tau * (sims[:, 1] - sims[:, 0]))), (y == 1).astype(np.float64)
+    m, s = (float(model.mean()), float(state.mean())) if len(y) else (float("nan"), float("nan"))
+    return {"model": m, "state": s, "gap": m - s}
+
+
 def plot_confusion(cm: np.ndarray, names: Sequence[str], path: str | Path, title: str) -> None:
     """Row-normalised confusion matrix with the counts, as a PNG."""
     import matplotlib
