@@ -131,3 +131,61 @@ def tomllib_shipped(name: str) -> dict:
     from pathlib import Path
 
     return tomllib.loads(Path(load_task(name).source).read_text())
+
+
+# --------------------------------------------------------------------------- goal scale and one-sided goals
+
+SCALED_GOAL = {"object": "box", "target": "goal", "within": 0.08, "scale": [1.0, 1.0, 2.0], "text": "in the hoop"}
+ABOVE_GOAL = {"object": "box", "target": "goal", "axes": "z", "above": 0.0, "text": "off the peg"}
+
+
+def test_goal_scale_weighs_the_axes_as_the_success_test_does():
+    """basketball-v3: success is |(ball - hoop) * [1, 1, 2]| <= 0.08."""
+    task = parse_spec(_spec(SCALED_GOAL), "a.toml")
+    assert task.goal.scale == (1.0, 1.0, 2.0) and parse_spec(_spec(), "a.toml").goal.scale == (1.0, 1.0, 1.0)
+    target = (1.0, 0.5, 0.2)
+    start = obs(gripper=(0.5, 0.5, 0.5), box=(1.5, 0.5, 0.5), goal=target)
+    # 6 cm off in x: inside 0.08; 6 cm off in z counts 12 cm: outside
+    nxt = batch(obs(box=(1.06, 0.5, 0.2), goal=target), obs(box=(1.0, 0.5, 0.26), goal=target))
+    labeller = MotionLabeller(task)
+    assert labeller.labels(batch(start, start), nxt).tolist()[0] == task.n
+    assert labeller.labels(batch(start, start), nxt).tolist()[1] != task.n
+    np.testing.assert_allclose(task.goal.distance(task.scene(nxt)), [0.06, 0.12], atol=1e-9)
+
+
+def test_a_one_sided_goal_holds_above_the_target_and_measures_its_shortfall():
+    """disassemble-v3: success is nut_z > goal_z, however far away in x and y."""
+    task = parse_spec(_spec(ABOVE_GOAL), "a.toml")
+    assert task.goal.above == 0.0
+    target = (1.0, 0.5, 0.2)
+    states = [obs(box=(0.3, 0.9, 0.25), goal=target), obs(box=(1.0, 0.5, 0.15), goal=target)]
+    scene = task.scene(batch(*states))
+    assert task.goal.holds(scene).tolist() == [True, False]
+    np.testing.assert_allclose(task.goal.distance(scene), [0.0, 0.05], atol=1e-9)
+    rng = np.random.default_rng(1)
+    s = rng.uniform(0.0, 0.4, size=(500, 10))
+    s2 = s + rng.normal(0.0, 0.01, size=s.shape)
+    labeller = MotionLabeller(task)
+    batched = labeller.labels(s, s2)
+    assert 0 < (batched == task.n).sum() < len(s)
+    assert batched.tolist() == [labeller.label_step(a, b) for a, b in zip(s, s2, strict=True)]
+
+
+@pytest.mark.parametrize(
+    ("goal", "message"),
+    [
+        ({**ABOVE_GOAL, "within": 0.05}, r"field 'goal\.within': expected no 'within' next to 'above'"),
+        ({**SCALED_GOAL, "scale": [1.0, 0.0, 2.0]}, r"goal 'scale' must be three numbers > 0, got \[1\.0, 0\.0, 2\.0\]"),
+        ({**SCALED_GOAL, "scale": [1.0, 2.0]}, r"field 'goal\.scale': expected a list of 3 numbers"),
+        ({**ABOVE_GOAL, "above": "up"}, r"field 'goal\.above'"),
+    ],
+)
+def test_malformed_goal_scale_and_above_name_the_field(goal, message):
+    with pytest.raises(SpecError, match=message):
+        parse_spec(_spec(goal), "a.toml")
+
+
+def test_the_basketball_and_disassemble_specs_use_them():
+    assert load_task("basketball-v3").goal.scale == (1.0, 1.0, 2.0)
+    goal = load_task("disassemble-v3").goal
+    assert goal.above == 0.0 and goal.axes == "z"

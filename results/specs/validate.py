@@ -20,19 +20,13 @@ from clipmotion.tasks import known_tasks, load_task
 
 NO_SPEC = {
     "assembly-v3": "not attempted yet (grasp the nut and move it over the peg)",
-    "basketball-v3": (
-        "success scales z by 2 (|(ball - hoop) * [1, 1, 2]| <= 0.08); an xyz sphere gives recall 67%: "
-        "the goal would need per-axis scales"
-    ),
     "box-close-v3": "not attempted yet",
     "dial-turn-v3": "reach → push → goal tried: the rim push is never labelled push (grip point off), not fixed yet",
-    "disassemble-v3": "success is one-sided (nut_z > goal_z); the goal predicate is a two-sided distance: recall 2%",
     "door-lock-v3": "the expert pushes the lock twice in half its episodes (push → reach → push): in order on 50%",
     "door-open-v3": "reach → pull → goal tried: the expert re-reaches the handle in 1 of 4 episodes (75% in order)",
     "hammer-v3": "success is the nail's joint (NailSlideJoint > 0.09), which the observation does not hold",
     "handle-pull-v3": "reach → push → goal tried: in order on 75% (one episode re-reaches after a push)",
     "lever-pull-v3": "reach → push → goal tried: the lift is often labelled reach, in order on 25%",
-    "peg-insert-side-v3": "not attempted yet (success scales y, z by 2)",
     "peg-unplug-side-v3": "reach → grasp → move tried: the pull is never labelled move (grip point off), not fixed yet",
     "soccer-v3": "the expert pushes the ball, not grasps it, and succeeds in half its episodes: not done yet",
     "stick-pull-v3": "not attempted yet (tool use: the stick pulls the thermos)",

@@ -243,11 +243,16 @@ AXES = {"x": 0, "y": 1, "z": 2}
 
 @dataclass(frozen=True)
 class GoalState:
-    """The goal-state predicate: ``|(object + offset - target)[axes]| <= within`` on ``s'``.
+    """The goal-state predicate on ``s'``, with ``d = (object + offset - target) * scale``:
+
+    * ``|d[axes]| <= within`` (the default: a sphere, or a cylinder with ``axes="xy"``);
+    * with ``above`` set, ``d[a] > above`` on every axis ``a`` of ``axes`` instead (one-sided:
+      disassemble-v3's success is ``nut_z > goal_z``; ``within`` is then unused).
 
     ``offset`` moves the object's observed position to the point whose distance the
     environment's success test measures (faucet-open-v3: the handle plus
-    ``[-0.04, 0, 0.03]``).
+    ``[-0.04, 0, 0.03]``); ``scale`` weighs the axes as that test does (basketball-v3:
+    ``|(ball - hoop) * [1, 1, 2]|``).
     """
 
     object: str
@@ -256,24 +261,45 @@ class GoalState:
     axes: str = "xyz"
     text: str = ""
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    above: float | None = None
 
     def __post_init__(self) -> None:
         if self.object == self.target:
             raise ValueError(f"goal target must be an entity other than the object, both are {self.object!r}")
         if not self.axes or any(a not in AXES for a in self.axes) or len(set(self.axes)) != len(self.axes):
             raise ValueError(f"goal axes must be distinct letters of 'xyz', got {self.axes!r}")
-        if not self.within > 0:
+        if self.above is None and not self.within > 0:
             raise ValueError(f"goal 'within' must be > 0, got {self.within}")
+        if len(self.scale) != 3 or not all(v > 0 for v in self.scale):
+            raise ValueError(f"goal 'scale' must be three numbers > 0, got {list(self.scale)}")
 
-    def holds(self, s_next: Scene) -> Array:
-        diff = s_next.positions[self.object] - s_next.positions[self.target]
+    def _diff(self, x: Array, y: Array) -> Array:
+        diff = x - y
         if any(self.offset):
             diff = diff + np.asarray(self.offset)
-        if self.axes != "xyz":
-            diff = diff[..., [AXES[a] for a in self.axes]]
+        if tuple(self.scale) != (1.0, 1.0, 1.0):
+            diff = diff * np.asarray(self.scale)
+        return diff[..., [AXES[a] for a in self.axes]] if self.axes != "xyz" else diff
+
+    def distance(self, s_next: Scene) -> Array:
+        """``(B,)`` how far ``s'`` is from the goal: ``|d[axes]|`` for a radius goal (0 at the
+        target), the shortfall ``max_a(above - d[a])`` clipped at 0 for a one-sided one."""
+        diff = self._diff(s_next.positions[self.object], s_next.positions[self.target])
+        if self.above is not None:
+            return np.maximum(self.above - diff, 0.0).max(axis=-1)
+        return P.norm(diff)
+
+    def holds(self, s_next: Scene) -> Array:
+        diff = self._diff(s_next.positions[self.object], s_next.positions[self.target])
+        if self.above is not None:
+            return np.all(diff > self.above, axis=-1)
         return P.norm(diff) <= self.within
 
     def holds_one(self, s_next: Scene) -> bool:
         """The same test for one state, on a scene of floats and 3-tuples."""
-        x, y, d = s_next.positions[self.object], s_next.positions[self.target], self.offset
-        return math.sqrt(sum((x[AXES[a]] - y[AXES[a]] + d[AXES[a]]) ** 2 for a in self.axes)) <= self.within
+        x, y, d, k = s_next.positions[self.object], s_next.positions[self.target], self.offset, self.scale
+        diff = [(x[AXES[a]] - y[AXES[a]] + d[AXES[a]]) * k[AXES[a]] for a in self.axes]
+        if self.above is not None:
+            return all(v > self.above for v in diff)
+        return math.sqrt(sum(v * v for v in diff)) <= self.within

@@ -49,8 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 from clipmotion.motions import Scene
-from clipmotion.motions.predicates import distance, norm
-from clipmotion.motions.vocabulary import AXES
+from clipmotion.motions.predicates import distance
 from clipmotion.rewards.base import Transitions, register_reward
 from clipmotion.rewards.labeller import MotionLabeller
 from clipmotion.tasks import TaskSpec
@@ -191,11 +190,7 @@ class ProgressReward:
                 psi[rows] = 0.0
         rows = stage >= self.task.n - 1  # all motions done: the goal is next, or reached and to be held
         if rows.any():
-            goal = self.task.goal
-            diff = scene.positions[goal.object][rows] - scene.positions[goal.target][rows]
-            if goal.axes != "xyz":
-                diff = diff[:, [AXES[a] for a in goal.axes]]
-            psi[rows] = _closeness(norm(diff), c)
+            psi[rows] = _closeness(self.task.goal.distance(scene)[rows], c)
         return psi
 
     def potential(self, aug_obs: np.ndarray) -> np.ndarray:

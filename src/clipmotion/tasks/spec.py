@@ -314,15 +314,19 @@ def _motion(i: int, mtable: Any, source: str, entities: Mapping[str, EntityBindi
 
 def _goal(top: _Fields, entities: Mapping[str, EntityBinding]) -> GoalState:
     gt = _Fields(top.get("goal", dict, "a table [goal]"), "goal", top.source)
-    gt.only({"object", "target", "within", "axes", "text", "offset"})
+    gt.only({"object", "target", "within", "axes", "text", "offset", "scale", "above"})
     axes = gt.string("axes", "xyz")
-    within = gt.number("within")
+    above = gt.number("above") if "above" in gt.table else None
+    if above is not None and "within" in gt.table:
+        raise gt.fail("within", "no 'within' next to 'above' (a one-sided goal has no radius)", gt.table["within"])
+    within = gt.number("within") if above is None else 0.0
     goal_object, goal_target = _entity(gt, "object", entities), _entity(gt, "target", entities)
     if goal_target == goal_object:
         raise gt.fail("target", "an entity other than the object", goal_target)
     offset = gt.vector3("offset", [0.0, 0.0, 0.0])
+    scale = gt.vector3("scale", [1.0, 1.0, 1.0])
     try:
-        return GoalState(goal_object, goal_target, within, axes, gt.string("text"), offset)
+        return GoalState(goal_object, goal_target, within, axes, gt.string("text"), offset, scale, above)
     except ValueError as e:
         if isinstance(e, SpecError):
             raise
