@@ -20,7 +20,9 @@ from clipmotion.tasks import known_tasks, load_task
 
 NO_SPEC = {
     "assembly-v3": (
-        "success needs two conditions at once, |(peg - nut center)[xy]| < 0.02 and nut center below the peg top, of the nut's centre, a point the observation lacks (it gives RoundNut-8 on the rim): one goal predicate cannot state both"
+        "success needs two conditions at once, |(peg - nut center)[xy]| < 0.02 and nut center below the peg top, "
+        "of the nut's centre, a point the observation lacks (it gives RoundNut-8 on the rim): "
+        "one goal predicate cannot state both"
     ),
     "box-close-v3": "not attempted yet",
     "dial-turn-v3": "reach → push → goal tried: the rim push is never labelled push (grip point off), not fixed yet",
