@@ -175,7 +175,7 @@ def test_a_one_sided_goal_holds_above_the_target_and_measures_its_shortfall():
     ("goal", "message"),
     [
         ({**ABOVE_GOAL, "within": 0.05}, r"field 'goal\.within': expected no 'within' next to 'above'"),
-        ({**SCALED_GOAL, "scale": [1.0, 0.0, 2.0]}, r"goal 'scale' must be three numbers > 0, got \[1\.0, 0\.0, 2\.0\]"),
+        ({**SCALED_GOAL, "scale": [1.0, 0.0, 2.0]}, r"'scale' must be three numbers > 0, got \[1\.0, 0\.0, 2\.0\]"),
         ({**SCALED_GOAL, "scale": [1.0, 2.0]}, r"field 'goal\.scale': expected a list of 3 numbers"),
         ({**ABOVE_GOAL, "above": "up"}, r"field 'goal\.above'"),
     ],

@@ -278,3 +278,61 @@ def test_eval_model_reports_agent_episodes_and_the_reward_gap(trained, data_dir,
     assert reward_agreement("motion", sims, np.array([0, 0]), 2, 1.0) == {"model": 0.5, "state": 0.0, "gap": 0.5}
     z = reward_agreement("zsrm", np.array([[0.0, 0.0]]), np.array([1]), 1, 10.0)
     assert z == {"model": 0.5, "state": 1.0, "gap": -0.5}
+
+
+def _refresh_run(path, tmp_path, name: str, steps: int):
+    """A tiny motion-image training run whose reward refreshes every 100 samples."""
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.trainer import TrainConfig, Trainer
+
+    options = {"model": str(path), "refresh_every": "100", "refresh_steps": str(steps), "refresh_batch_size": "16",
+               "refresh_log": str(tmp_path / f"{name}.csv")}  # fmt: skip
+    cfg = TrainConfig(task=TASK.name, reward="motion-image", reward_options=options, steps=300, episode_steps=50,
+                      updates_per_episode=2, warmup_samples=100, batch_size=32, eval_every=300, eval_episodes=1,
+                      eval_horizon=50, agent=DDPGConfig(hidden_dim=32, feature_dim=16))  # fmt: skip
+    trainer = Trainer.create(cfg, tmp_path / name)
+    trainer.train()
+    reward = trainer.sampler.workers[0].reward_model  # the instance that scored the episodes
+    trainer.close()
+    return reward, (tmp_path / f"{name}.csv").read_text().splitlines()
+
+
+def test_on_policy_refresh_measures_the_agents_transitions_then_fine_tunes(trained, tmp_path):
+    from clipmotion.vision.refresh import REFRESH_FIELDS
+
+    path, _, _ = trained
+    original = load_model(path, task=TASK).model.state_dict()
+    refreshed, lines = _refresh_run(path, tmp_path, "refresh", steps=3)
+    assert lines[0].split(",") == list(REFRESH_FIELDS)
+    rows = refreshed.refresher.history
+    assert [r["samples"] for r in rows] == [100, 200, 300] and [r["pairs"] for r in rows] == [100, 100, 100]
+    assert [r["pool"] for r in rows] == [100, 200, 300] and len(lines) == 1 + 3
+    for r in rows:
+        assert 0 <= r["accuracy"] <= 1 and np.isfinite(r["loss"])
+        assert r["reward_gap"] == pytest.approx(r["model_reward"] - r["state_reward"])
+    changed = refreshed.classifier.model.state_dict()
+    assert any(not torch.equal(changed[k], original[k]) for k in original)  # the scoring model was fine-tuned
+    assert refreshed.classifier.model.clip.token_embedding.weight.equal(original["clip.token_embedding.weight"])
+
+    measured, _ = _refresh_run(path, tmp_path, "measure", steps=0)  # the "without refresh" arm
+    assert len(measured.refresher.history) == 3 and np.isnan(measured.refresher.history[0]["loss"])
+    kept = measured.classifier.model.state_dict()
+    assert all(torch.equal(kept[k], original[k]) for k in original)
+    # the first chunk was scored by the same, untouched model in both runs
+    assert measured.refresher.history[0]["accuracy"] == rows[0]["accuracy"]
+
+
+def test_refresh_options_are_checked():
+    from clipmotion.vision.refresh import refresh_config
+
+    assert refresh_config({"model": "m"}) is None
+    cfg = refresh_config({"refresh_every": "500", "refresh_lr": "3e-5", "refresh_log": "r.csv"})
+    assert (cfg.every, cfg.lr, cfg.log, cfg.steps) == (500, 3e-5, "r.csv", 20)
+    with pytest.raises(ValueError, match=r"unknown image reward option\(s\) \['refresh_evry'\]; refresh options: "):
+        refresh_config({"refresh_evry": 5})
+    with pytest.raises(ValueError, match="refresh options need refresh_every"):
+        refresh_config({"refresh_steps": 5})
+    with pytest.raises(ValueError, match="refresh_every must be an integer, got 'often'"):
+        refresh_config({"refresh_every": "often"})
+    with pytest.raises(ValueError, match="refresh_steps must be an integer >= 0, got -1"):
+        refresh_config({"refresh_every": 10, "refresh_steps": -1})

@@ -33,6 +33,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -41,6 +42,7 @@ from clipmotion.envs import RenderConfig
 from clipmotion.rewards import NO_LABEL, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import SCORE_PRECISIONS, ImageClassifier, load_model
+from clipmotion.vision.refresh import Refresher, refresh_config
 
 
 @contextmanager
@@ -68,9 +70,13 @@ class _ImageReward:
     kind = ""
 
     def __init__(self, task: TaskSpec, model: str | Path | None = None, device: str = "auto", batch_size: int = 256,
-                 threads: int | None = None, precision: str = "fp32") -> None:
+                 threads: int | None = None, precision: str = "fp32", **refresh: Any) -> None:
         if model is None:
             raise ValueError(f"the {self.name!r} reward needs a trained image model: model=CKPT (--model CKPT)")
+        leftover = sorted(k for k in refresh if not k.startswith("refresh_"))
+        if leftover:
+            raise TypeError(f"{self.name}: unexpected option(s) {leftover}")
+        config = refresh_config(refresh)
         if precision not in SCORE_PRECISIONS:
             raise ValueError(f"{self.name}: precision must be one of {', '.join(SCORE_PRECISIONS)}, got {precision!r}")
         self.precision = precision
@@ -82,6 +88,8 @@ class _ImageReward:
         self.batch_size = batch_size
         self.model_path = str(model)
         self._text: torch.Tensor | None = None
+        self.refresher: Refresher | None = Refresher(self.classifier, config) if config else None
+        """On-policy refresh (``refresh_every=K`` …, :mod:`clipmotion.vision.refresh`); None = off."""
 
     @property
     def render_config(self) -> RenderConfig:
@@ -98,6 +106,14 @@ class _ImageReward:
         frames = self._frames(batch, *which)
         with _torch_threads(self.threads):
             return self.classifier.similarities(*frames, batch_size=self.batch_size, precision=self.precision)
+
+    def _observed(self, batch: Transitions, sims: np.ndarray) -> np.ndarray:
+        """``sims`` after handing the scored batch to the refresher (which may fine-tune the model
+        for the *next* batches); the batch itself keeps the rewards of the model that scored it."""
+        if self.refresher is not None:
+            with _torch_threads(self.threads):
+                self.refresher.observe(batch, sims)
+        return sims
 
     def _frames(self, batch: Transitions, *which: str) -> list[np.ndarray]:
         out = []
@@ -125,7 +141,8 @@ class MotionImageReward(_ImageReward):
         return self.similarities(batch).argmax(1).astype(np.int64)
 
     def rewards(self, batch: Transitions) -> np.ndarray:
-        return (self.labels(batch) / self.task.n).astype(np.float32)
+        sims = self._observed(batch, self.similarities(batch))
+        return (sims.argmax(1) / self.task.n).astype(np.float32)
 
 
 class ZSRMReward(_ImageReward):
@@ -153,7 +170,7 @@ class ZSRMReward(_ImageReward):
         return np.full(batch.size, NO_LABEL, dtype=np.int64)
 
     def rewards(self, batch: Transitions) -> np.ndarray:
-        sim = self.similarities(batch)
+        sim = self._observed(batch, self.similarities(batch))
         if self.score == "cosine":
             return sim[:, 1].astype(np.float32)
         tau = float(self.classifier.model.temperature.item())

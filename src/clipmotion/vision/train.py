@@ -227,6 +227,20 @@ def _optimizer(
     return opt, torch.optim.lr_scheduler.LambdaLR(opt, schedule)
 
 
+def train_step(
+    model: ImageCLIP, x: torch.Tensor, y: torch.Tensor, tokens: torch.Tensor, opt: torch.optim.Optimizer, amp: bool
+) -> tuple[float, torch.Tensor]:
+    """One contrastive step: cross-entropy of the ``(B, K)`` image-text logits against the class
+    indices ``y``; returns the loss and the logits."""
+    with torch.autocast(device_type=x.device.type, dtype=torch.bfloat16, enabled=amp):
+        logits = model(x, tokens)  # (B, K)
+        loss = F.cross_entropy(logits.float(), y)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    return float(loss.item()), logits
+
+
 def _train_epoch(
     model: ImageCLIP,
     train: PairSet,
@@ -249,14 +263,9 @@ def _train_epoch(
         idx = order[step * batch_size : (step + 1) * batch_size]
         x = model_inputs(model, train, idx)
         y = torch.from_numpy(y_train[idx]).to(device)
-        with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp):
-            logits = model(x, tokens)  # (B, K)
-            loss = F.cross_entropy(logits.float(), y)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        loss, logits = train_step(model, x, y, tokens, opt, amp)
         sched.step()
-        losses.append(loss.item())
+        losses.append(loss)
         correct += int((logits.argmax(1) == y).sum())
         seen += len(idx)
         if step % 10 == 0:
