@@ -129,3 +129,22 @@ def test_grid_trains_seeds_per_process_and_groups_only_trials_that_start_alike(t
         assert [int(r["samples"]) for r in rows] == [0, 200, 400, 600]
     with pytest.raises(ValueError, match="seeds_per_process must be an integer >= 1"):
         GridConfig(tasks=(TASK,), rewards=("default",), seeds=(0,), seeds_per_process=0)
+
+
+@pytest.mark.slow  # starts a local Ray; `make test` runs it
+def test_a_ray_trial_holds_a_batch_of_seeds(tmp_path: Path) -> None:
+    own = ("task", "reward", "seed", "steps", "eval_every", "reward_options")
+    train = {k: v for k, v in config(0, updates_per_episode=2).to_dict().items() if k not in own}
+    grid = GridConfig(tasks=(TASK,), rewards=("motion-state",), seeds=(0, 1), steps=200, eval_every=100,
+                      seeds_per_process=2, backend="ray", cpus_per_trial=2, ray_num_cpus=2, train=train)  # fmt: skip
+    out = tmp_path / "grid"
+    result = run_grid(grid, out, log=lambda _: None, progress=False)
+    assert len(result.ran) == 2
+    assert json.loads((out / "tune" / "trials.json").read_text()) == [t.name for t in grid.trials]
+    tune_trials = [p for p in (out / "tune" / "grid").iterdir() if p.is_dir() and p.name.startswith("_tune_trainable")]
+    assert len(tune_trials) == 1, [p.name for p in (out / "tune" / "grid").iterdir()]  # one Ray trial, two seeds
+    for trial in grid.trials:
+        rows = RunDir.open(run_folder(out, trial)).read_metrics()
+        assert [int(r["samples"]) for r in rows] == [0, 100, 200]
+    again = run_grid(grid, out, log=lambda _: None, progress=False)
+    assert again.ran == [] and len(again.skipped_finished) == 2
