@@ -67,6 +67,18 @@ def test_grid_runs_on_an_existing_cluster(tmp_path):
         again = subprocess.run([*cmd, "--ray-address", address], env=env, capture_output=True, text=True, timeout=120)
         assert again.returncode == 0, again.stderr[-3000:]
         assert "1 finished · 0 to run" in again.stdout + again.stderr
+        # `train --backend ray` joins the cluster as well (it used to pass num_cpus to ray.init)
+        train = [
+            sys.executable, "-m", "clipmotion.cli", "train", "--task", "button-press-v3", "--steps", "200",
+            "--episode-steps", "50", "--warmup", "100", "--updates-per-episode", "2", "--batch-size", "32",
+            "--eval-every", "200", "--eval-episodes", "1", "--eval-horizon", "60", "--backend", "ray",
+            "--workers", "2", "--agent", "hidden_dim=32", "--out", str(tmp_path / "train"), "--no-progress",
+        ]  # fmt: skip
+        trained = subprocess.run(train, env={**env, "RAY_ADDRESS": address}, capture_output=True, text=True,
+                                 timeout=300)  # fmt: skip
+        assert trained.returncode == 0, trained.stderr[-3000:]
+        rows = (tmp_path / "train" / "metrics.csv").read_text().strip().splitlines()[1:]
+        assert [r.split(",")[0] for r in rows] == ["0", "200"]
     finally:
         if head.poll() is None:
             os.killpg(head.pid, signal.SIGTERM)  # `ray start --block` ends the head's processes
@@ -76,3 +88,24 @@ def test_grid_runs_on_an_existing_cluster(tmp_path):
                 os.killpg(head.pid, signal.SIGKILL)
                 head.wait()
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_init_ray_joins_a_cluster_without_num_cpus(monkeypatch):
+    """The one ``ray.init`` of the package: a local Ray gets ``num_cpus``; a cluster (an address,
+    else ``$RAY_ADDRESS``) must not; an initialised Ray is left alone."""
+    import ray
+
+    from clipmotion.ray_cluster import init_ray
+
+    calls: list[dict] = []
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "init", lambda **kw: calls.append(kw))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    assert init_ray(2, log_to_driver=False) is None
+    assert calls[-1] == {"num_cpus": 2, "include_dashboard": False, "log_to_driver": False}
+    monkeypatch.setenv("RAY_ADDRESS", "10.0.0.1:6379")
+    assert init_ray(2) == "10.0.0.1:6379" and calls[-1] == {"address": "10.0.0.1:6379"}
+    assert init_ray(2, "head:6379") == "head:6379" and calls[-1] == {"address": "head:6379"}
+    monkeypatch.setattr(ray, "is_initialized", lambda: True)
+    init_ray(2)
+    assert len(calls) == 3

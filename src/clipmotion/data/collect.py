@@ -59,6 +59,7 @@ from clipmotion.data.policies import (
 from clipmotion.data.rollout import rollout
 from clipmotion.envs import CAMERAS, DEFAULT_CAMERA, PAPER_EPISODE_STEPS, RenderConfig, make_env
 from clipmotion.files import atomic_write_json
+from clipmotion.ray_cluster import init_ray
 from clipmotion.rewards import LABELLER_VERSION, MotionLabeller
 from clipmotion.seeds import derived_rng, derived_seed
 from clipmotion.tasks import TaskSpec, load_task
@@ -406,9 +407,8 @@ def _collect_ray(
     from ray.exceptions import RayActorError, RayTaskError
 
     gl = os.environ.get("MUJOCO_GL", "egl")
-    if not ray.is_initialized():  # $RAY_ADDRESS (clipmotion collect --ray-address): an existing cluster, no num_cpus
-        local = {} if os.environ.get("RAY_ADDRESS") else {"num_cpus": workers, "include_dashboard": False}
-        ray.init(**local, log_to_driver=False, runtime_env={"env_vars": {"MUJOCO_GL": gl}})
+    # $RAY_ADDRESS (clipmotion collect --ray-address): an existing cluster, no num_cpus
+    init_ray(workers, log_to_driver=False, runtime_env={"env_vars": {"MUJOCO_GL": gl}})
     remote = ray.remote(num_cpus=1, runtime_env={"env_vars": {"MUJOCO_GL": gl}})(collector_cls)
     loaders = policy_loaders()  # pickled by reference: the actor imports the modules that define them
     queue = list(todo)

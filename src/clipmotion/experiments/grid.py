@@ -27,7 +27,6 @@ them all before training and lists the trials it cannot run and why.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -35,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from clipmotion.experiments.run_dir import MetricsError, RunDir, atomic_write_json, read_metrics
+from clipmotion.ray_cluster import init_ray
 from clipmotion.tasks import load_task
 
 IMAGE_REWARDS = {"motion-image": "motion", "zsrm": "zsrm"}
@@ -333,11 +333,7 @@ def _run_tune(config: GridConfig, out: Path, jobs: list[list[Trial]], options: C
     from ray import tune
 
     (out / "runs").mkdir(parents=True, exist_ok=True)  # what each trial checks it can see
-    address = config.ray_address or os.environ.get("RAY_ADDRESS")
-    if address:  # an existing cluster brings its own resources: num_cpus must not be passed
-        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-    else:
-        ray.init(num_cpus=config.ray_num_cpus, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    init_ray(config.ray_num_cpus, config.ray_address, log_to_driver=False)  # a cluster brings its own CPUs
     try:
         trainable = tune.with_resources(_tune_trainable, {"cpu": config.cpus_per_trial})
         storage = (out / "tune").resolve()

@@ -22,6 +22,7 @@ from clipmotion.envs.contacts import use_fast_contacts
 from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
 from clipmotion.experiments.rewards import build_reward
+from clipmotion.ray_cluster import init_ray
 from clipmotion.rewards import Transitions
 from clipmotion.seeds import derived_seed
 
@@ -187,8 +188,7 @@ class RaySampler:
 
         self._ray = ray
         self._episode_steps = spec.episode_steps
-        if not ray.is_initialized():
-            ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+        init_ray(num_cpus, log_to_driver=False)  # joins $RAY_ADDRESS's cluster when set
         total = ray.cluster_resources().get("CPU", 1.0)
         per_actor = min(1.0, total / workers)
         remote = ray.remote(RayWorker).options(num_cpus=per_actor)
