@@ -24,17 +24,25 @@ NO_SPEC = {
         "of the nut's centre, a point the observation lacks (it gives RoundNut-8 on the rim): "
         "one goal predicate cannot state both"
     ),
-    "box-close-v3": "not attempted yet",
+    "box-close-v3": (
+        "reach → grasp → move tried: 0% in order; the expert half-closes its gripper from the first step and closes "
+        "the rest while still up to 13 cm above the lid's handle, so the vocabulary's grasp (closing while at the "
+        "object) never happens; with grasp near = 0.15 the first steps read as grasp"
+    ),
     "dial-turn-v3": "reach → push → goal tried: the rim push is never labelled push (grip point off), not fixed yet",
     "door-lock-v3": "the expert pushes the lock twice in half its episodes (push → reach → push): in order on 50%",
-    "door-open-v3": "reach → pull → goal tried: the expert re-reaches the handle in 1 of 4 episodes (75% in order)",
+    "door-open-v3": (
+        "reach → push → goal tried (the hand pushes the handle from its +x side, aiming 5 cm past it): 75% in "
+        "order on 8 episodes, the expert touches the handle on its way down and approaches it again"
+    ),
     "hammer-v3": "success is the nail's joint (NailSlideJoint > 0.09), which the observation does not hold",
     "handle-pull-v3": "reach → push → goal tried: in order on 75% (one episode re-reaches after a push)",
     "lever-pull-v3": "reach → push → goal tried: the lift is often labelled reach, in order on 25%",
-    "peg-unplug-side-v3": "reach → grasp → move tried: the pull is never labelled move (grip point off), not fixed yet",
     "soccer-v3": "the expert pushes the ball, not grasps it, and succeeds in half its episodes: not done yet",
-    "stick-pull-v3": "not attempted yet (tool use: the stick pulls the thermos)",
-    "stick-push-v3": "not attempted yet (tool use: the stick pushes the thermos)",
+    "stick-pull-v3": (
+        "success also needs the stick inserted in the thermos handle (the stick's end, a point the observation "
+        "lacks): the distance alone gives 77% goal precision, and reach → grasp → move → pull is 0% in order"
+    ),
 }
 
 
