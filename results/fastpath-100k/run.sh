@@ -22,12 +22,6 @@ for seed in $SEEDS; do
     start=$(date +%s)
     "$CM" grid --tasks "$task" --rewards motion-state --seeds "$seed" --steps 100000 --eval-every 10000 --out "$OUT" --train "$T"
     echo "$task seed $seed $VARIANT: $(( $(date +%s) - start )) s wall" >> "$OUT/wall-times.txt"
-    files=$(git ls-files --others --modified --exclude-standard "$OUT" | grep -E '(config\.json|metrics\.csv|grid\.json|wall-times\.txt)$')
-    if [ -n "$files" ]; then
-      for i in 1 2 3 4 5; do
-        git add $files && git commit -q -m "results/fastpath-100k: $task motion-state $VARIANT seed $seed" -- $files && break
-        sleep 3
-      done
-    fi
+    results/commit-trial.sh "$OUT" "results/fastpath-100k: $task motion-state $VARIANT seed $seed"
   done
 done

@@ -13,13 +13,7 @@ for seed in $SEEDS; do
     for task in $TASKS; do
       cd "$ROOT"
       "$CM" grid --tasks "$task" --rewards "$reward" --seeds "$seed" --steps 100000 --eval-every 10000 --out "$OUT" --train "$T"
-      files=$(git ls-files --others --exclude-standard "$OUT" | grep -E '(config\.json|metrics\.csv|grid\.json)$')
-      if [ -n "$files" ]; then
-        for i in 1 2 3 4 5; do
-          git add $files && git commit -q -m "results/progress-100k: $task $reward n_step=$N seed $seed" -- $files && break
-          sleep 3
-        done
-      fi
+      results/commit-trial.sh "$OUT" "results/progress-100k: $task $reward n_step=$N seed $seed"
     done
   done
 done
