@@ -422,7 +422,16 @@ REWARD_MARKER = {"motion-progress": "P", "motion-state": "o", "motion-image": "s
 def _line_style(reward: str, i: int) -> dict[str, Any]:
     """Colour and marker of a reward's curve; markers shrink with the drawing order ``i``, so
     curves that coincide (all at 0, say) stay visible."""
-    return {"color": REWARD_COLOR.get(reward), "marker": REWARD_MARKER.get(reward, "o"), "ms": max(7.0 - 1.5 * i, 2.5)}
+    return {"color": _color(reward, i), "marker": REWARD_MARKER.get(reward, "o"), "ms": max(7.0 - 1.5 * i, 2.5)}
+
+
+VARIANT_COLORS = ("C9", "C6", "C8", "C5", "C7")
+"""Colours of labels without a fixed one (``--split`` variants), by their order: cyan, pink, olive…"""
+
+
+def _color(reward: str, i: int) -> str:
+    """A reward's fixed colour, else the ``i``-th of :data:`VARIANT_COLORS`."""
+    return REWARD_COLOR.get(reward, VARIANT_COLORS[i % len(VARIANT_COLORS)])
 
 
 def _order(rewards: Iterable[str]) -> list[str]:
@@ -457,8 +466,9 @@ def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric
         mine = {s.reward: s for s in stats if s.task == task}
         for i, s in enumerate(mine[r] for r in _order(mine)):
             style = _line_style(s.reward, i)
-            ax.plot(s.points, s.mean, label=REWARD_LABEL.get(s.reward, s.reward), **style)
-            ax.fill_between(s.points, s.lo, s.hi, color=style["color"], alpha=0.2, linewidth=0)
+            (line,) = ax.plot(s.points, s.mean, label=REWARD_LABEL.get(s.reward, s.reward), **style)
+            # the band in the line's own colour (a reward without a fixed colour takes the next of the cycle)
+            ax.fill_between(s.points, s.lo, s.hi, color=line.get_color(), alpha=0.2, linewidth=0)
         for algo, marker in zip(ANCHOR_ALGOS, ("x", "+"), strict=True):
             curve = anchor_curve(algo, task, anchors)
             if curve is not None:  # their measured points only: no line into the gaps between them
@@ -594,8 +604,8 @@ def plot_aggregate(aggs: list[Aggregate], out: Path) -> Path:
     for i, a in enumerate(aggs):
         style = _line_style(a.reward, i)
         label = f"{REWARD_LABEL.get(a.reward, a.reward)} ({a.tasks} task{'s' if a.tasks != 1 else ''})"
-        ax.plot(a.points, a.iqm, label=label, **style)
-        ax.fill_between(a.points, a.lo, a.hi, color=style["color"], alpha=0.2, linewidth=0)
+        (line,) = ax.plot(a.points, a.iqm, label=label, **style)
+        ax.fill_between(a.points, a.lo, a.hi, color=line.get_color(), alpha=0.2, linewidth=0)
     ax.set_ylim(-0.03, 1.03)
     ax.xaxis.set_major_formatter(_k_formatter())
     ax.set_xlabel("environment samples")
@@ -625,7 +635,7 @@ def plot_profiles(profs: list[Profile], out: Path) -> Path:
         {labels[p.reward]: p.fraction for p in profs},
         TAUS,
         performance_profile_cis={labels[p.reward]: (p.lo, p.hi) for p in profs},
-        colors={labels[p.reward]: REWARD_COLOR.get(p.reward, f"C{4 + i}") for i, p in enumerate(profs)},
+        colors={labels[p.reward]: _color(p.reward, i) for i, p in enumerate(profs)},
         ax=ax,
         xlabel=r"success rate $\tau$",
         ylabel=r"fraction of runs with success $> \tau$",
@@ -866,7 +876,7 @@ def _aggregate_lines(aggs: list[Aggregate], agg_png: Path) -> list[str]:
         "",
         f"![aggregate]({agg_png.name})",
         "",
-        "| reward | tasks | seeds | runs left out | at samples | IQM [95% CI] |",
+        "| reward | tasks | seeds used | runs left out | at samples | IQM [95% CI] |",
         "|---|---|---|---|---|---|",
     ]
     for a in aggs:
