@@ -22,6 +22,7 @@ for seed in $SEEDS; do
     start=$(date +%s)
     "$CM" grid --tasks "$task" --rewards motion-state --seeds "$seed" --steps 100000 --eval-every 10000 --out "$OUT" --train "$T"
     echo "$task seed $seed $VARIANT: $(( $(date +%s) - start )) s wall" >> "$OUT/wall-times.txt"
-    results/commit-trial.sh "$OUT" "results/fastpath-100k: $task motion-state $VARIANT seed $seed"
+    results/commit-trial.sh "results/fastpath-100k: $task motion-state $VARIANT seed $seed" \
+      "$OUT/runs/$task/motion-state/seed$seed" "$OUT/grid.json" "$OUT/wall-times.txt"
   done
 done

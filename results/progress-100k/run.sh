@@ -13,7 +13,8 @@ for seed in $SEEDS; do
     for task in $TASKS; do
       cd "$ROOT"
       "$CM" grid --tasks "$task" --rewards "$reward" --seeds "$seed" --steps 100000 --eval-every 10000 --out "$OUT" --train "$T"
-      results/commit-trial.sh "$OUT" "results/progress-100k: $task $reward n_step=$N seed $seed"
+      results/commit-trial.sh "results/progress-100k: $task $reward n_step=$N seed $seed" \
+        "$OUT/runs/$task/$reward/seed$seed" "$OUT/grid.json"
     done
   done
 done
