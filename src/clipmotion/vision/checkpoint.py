@@ -157,17 +157,21 @@ class ImageClassifier:
         if precision not in SCORE_PRECISIONS:
             raise ValueError(f"precision must be one of {', '.join(SCORE_PRECISIONS)}, got {precision!r}")
         self.model.eval()
-        autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+        bf16 = precision == "bf16"
+        autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16)
         with autocast:
-            text = self.model.encode_text(self.tokens.to(self.device))  # (K, E)
-        text = F.normalize(text.float(), dim=-1)  # unit length in fp32 whatever the towers ran in
+            text = self.model.encode_text(self.tokens.to(self.device))  # (K, E), unit length
+        if bf16:  # the towers normalised in bf16: renormalise in fp32 (fp32 needs nothing more)
+            text = F.normalize(text.float(), dim=-1)
         out = []
         n = len(frames[0])
         for i in range(0, n, batch_size):
             x = self.model.pixels(*(f[i : i + batch_size] for f in frames))
             with autocast:
                 image = self.model.encode_image(x)
-            out.append((F.normalize(image.float(), dim=-1) @ text.T).cpu())
+            if bf16:
+                image = F.normalize(image.float(), dim=-1)
+            out.append((image @ text.T).float().cpu())
         if not out:
             return np.zeros((0, len(self.names)), dtype=np.float32)
         return torch.cat(out).numpy()
