@@ -57,6 +57,15 @@ def report(y: np.ndarray, pred: np.ndarray, names: Sequence[str], policies: np.n
     return out
 
 
+def similarity_rewards(kind: str, similarities: np.ndarray, n: int, tau: float) -> np.ndarray:
+    """``(B,)`` float32 rewards from a model's similarities: ``motion``, the arg-max class ``/ n``
+    (``motion-image``); ``zsrm``, the goal probability ``sigmoid(τ·(cos_goal − cos_not))``."""
+    sims = np.asarray(similarities)
+    if kind == "motion":
+        return (sims.argmax(1) / n).astype(np.float32)
+    return (1.0 / (1.0 + np.exp(-tau * (sims[:, 1] - sims[:, 0])))).astype(np.float32)
+
+
 def reward_agreement(kind: str, similarities: np.ndarray, targets: np.ndarray, n: int, tau: float) -> dict[str, float]:
     """Mean per-step reward of an image model against the state labeller's on the same transitions.
 
@@ -65,11 +74,9 @@ def reward_agreement(kind: str, similarities: np.ndarray, targets: np.ndarray, n
     ``sigmoid(τ·(cos_goal − cos_not))`` (the ``zsrm`` reward) against the state's goal
     indicator. ``gap`` = model − state: an agent that finds the model's mistakes earns it.
     """
-    sims, y = np.asarray(similarities, dtype=np.float64), np.asarray(targets)
-    if kind == "motion":
-        model, state = sims.argmax(1) / n, y / n
-    else:
-        model, state = 1.0 / (1.0 + np.exp(-tau * (sims[:, 1] - sims[:, 0]))), (y == 1).astype(np.float64)
+    y = np.asarray(targets)
+    model = similarity_rewards(kind, similarities, n, tau).astype(np.float64)
+    state = y / n if kind == "motion" else (y == 1).astype(np.float64)
     m, s = (float(model.mean()), float(state.mean())) if len(y) else (float("nan"), float("nan"))
     return {"model": m, "state": s, "gap": m - s}
 

@@ -42,6 +42,7 @@ from clipmotion.envs import RenderConfig
 from clipmotion.rewards import NO_LABEL, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import SCORE_PRECISIONS, ImageClassifier, load_model
+from clipmotion.vision.metrics import similarity_rewards
 from clipmotion.vision.refresh import Refresher, refresh_config
 
 
@@ -142,7 +143,7 @@ class MotionImageReward(_ImageReward):
 
     def rewards(self, batch: Transitions) -> np.ndarray:
         sims = self._observed(batch, self.similarities(batch))
-        return (sims.argmax(1) / self.task.n).astype(np.float32)
+        return similarity_rewards("motion", sims, self.task.n, tau=1.0)
 
 
 class ZSRMReward(_ImageReward):
@@ -173,8 +174,7 @@ class ZSRMReward(_ImageReward):
         sim = self._observed(batch, self.similarities(batch))
         if self.score == "cosine":
             return sim[:, 1].astype(np.float32)
-        tau = float(self.classifier.model.temperature.item())
-        return (1.0 / (1.0 + np.exp(-tau * (sim[:, 1] - sim[:, 0])))).astype(np.float32)
+        return similarity_rewards("zsrm", sim, self.task.n, float(self.classifier.model.temperature.item()))
 
 
 register_reward(MotionImageReward.name, MotionImageReward)
