@@ -31,11 +31,14 @@ import shutil
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clipmotion.experiments.run_dir import MetricsError, RunDir, atomic_write_json, read_metrics
 from clipmotion.ray_cluster import init_ray
 from clipmotion.tasks import load_task
+
+if TYPE_CHECKING:
+    from clipmotion.experiments.trainer import TrainConfig
 
 IMAGE_REWARDS = {"motion-image": "motion", "zsrm": "zsrm"}
 """Reward name -> the kind of image-model checkpoint it needs."""
@@ -208,20 +211,11 @@ def _prepare(path: Path, steps: int) -> str:
     return "new"
 
 
-def _train_one(
-    trial_dict: dict[str, Any],
-    run: str,
-    report: Callable[[dict[str, Any]], None] | None = None,
-    progress: bool = False,
-) -> str:
-    """Run (or resume, or skip) one trial; shared by both backends. Returns its state."""
-    from clipmotion.experiments.trainer import TrainConfig, Trainer
+def _train_one(config: TrainConfig, path: Path, state: str, report: Callable[[dict[str, Any]], None] | None,
+               progress: bool) -> str:  # fmt: skip
+    """Train one trial whose folder :func:`_prepare` found in ``state`` (``resume`` or ``new``)."""
+    from clipmotion.experiments.trainer import Trainer
 
-    config = TrainConfig.from_dict(trial_dict)
-    path = Path(run)
-    state = _prepare(path, config.steps)
-    if state == "finished":
-        return state
     # resumed with the grid's budget: a grid rerun with a larger --steps extends its trials
     trainer = Trainer.resume(path, steps=config.steps) if state == "resume" else Trainer.create(config, path)
     try:
@@ -237,8 +231,10 @@ def _train_seeds(
     report: Callable[[dict[str, Any]], None] | None = None,
     progress: bool = False,
 ) -> list[str]:
-    """Several seeds of one (task, reward) in this process as one batch (:mod:`.seed_batch`); one
-    seed, or seeds that cannot share a batch (some to resume, some new), go one by one."""
+    """Run (or resume, or skip) the trials of one job, shared by both backends; returns their states.
+
+    Several seeds of one (task, reward) train in this process as one batch (:mod:`.seed_batch`);
+    one seed, or seeds that cannot share a batch (some to resume, some new), go one by one."""
     from clipmotion.experiments.seed_batch import SeedBatchTrainer
     from clipmotion.experiments.trainer import TrainConfig
 
@@ -249,7 +245,8 @@ def _train_seeds(
     kinds = {states[i] for i in todo}
     if len(todo) < 2 or len(kinds) > 1:
         return [
-            _train_one(trial_dicts[i], runs[i], report, progress) if i in todo else "finished" for i in range(len(runs))
+            _train_one(configs[i], paths[i], states[i], report, progress) if i in todo else "finished"
+            for i in range(len(runs))
         ]
     if kinds == {"resume"}:
         batch = SeedBatchTrainer.resume([paths[i] for i in todo], steps=configs[todo[0]].steps)
