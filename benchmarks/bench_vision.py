@@ -5,7 +5,8 @@
   (normalise + resize, image tower, cosine against the cached text embeddings), in fp32
   and under bf16 autocast (``reward_options={"precision": "bf16"}``), alternating;
 * fine-tuning: pairs per second of a training step (forward both towers, backward,
-  AdamW) at the given batch size.
+  AdamW) at the given batch size, in fp32 and under bf16 autocast
+  (``clipmotion finetune --precision bf16``), alternating.
 
 Weights are random (speed does not depend on them). Medians over ``--repeats``.
 
@@ -61,24 +62,32 @@ def inference(arch: str, size: int, pairs: int, repeats: int) -> dict[str, list[
     return rates
 
 
-def training(arch: str, size: int, batch: int, steps: int) -> list[float]:
-    model = build(arch, size).train()
-    model.clip.token_embedding.requires_grad_(False)
-    opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4)
-    tokens = tokenizer(arch)(TEXTS)
+def training(arch: str, size: int, batch: int, steps: int) -> dict[str, list[float]]:
+    """Pairs/s of a training step in fp32 and under bf16 autocast (``finetune --precision``),
+    alternating step by step, each precision with its own model and optimiser."""
     rng = np.random.default_rng(0)
     o = rng.integers(0, 256, (batch, size, size, 3), dtype=np.uint8)
     o2 = rng.integers(0, 256, (batch, size, size, 3), dtype=np.uint8)
     y = torch.from_numpy(rng.integers(0, len(TEXTS), batch))
-    rates = []
+    tokens = tokenizer(arch)(TEXTS)
+    setups = {}
+    for precision in ("fp32", "bf16"):
+        torch.manual_seed(0)
+        model = build(arch, size).train()
+        model.clip.token_embedding.requires_grad_(False)
+        setups[precision] = model, torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4)
+    rates: dict[str, list[float]] = {"fp32": [], "bf16": []}
     for s in range(steps + 1):
-        t = time.perf_counter()
-        loss = F.cross_entropy(model(model.pixels(o, o2), tokens), y)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        if s:
-            rates.append(batch / (time.perf_counter() - t))
+        for precision, (model, opt) in setups.items():
+            t = time.perf_counter()
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
+                logits = model(model.pixels(o, o2), tokens)
+            loss = F.cross_entropy(logits.float(), y)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if s:  # the first is warm-up
+                rates[precision].append(batch / (time.perf_counter() - t))
     return rates
 
 

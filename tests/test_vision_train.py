@@ -336,3 +336,29 @@ def test_refresh_options_are_checked():
         refresh_config({"refresh_every": "often"})
     with pytest.raises(ValueError, match="refresh_steps must be an integer >= 0, got -1"):
         refresh_config({"refresh_every": 10, "refresh_steps": -1})
+
+
+def test_bf16_precision_trains_under_cpu_autocast_with_fp32_weights(splits, tmp_path):
+    train, val = splits
+    with pytest.raises(ValueError, match="precision must be one of auto, fp32, bf16, got 'fp16'"):
+        FinetuneConfig(precision="fp16")
+    cpu = torch.device("cpu")
+    assert not FinetuneConfig().autocast(cpu) and FinetuneConfig(precision="bf16").autocast(cpu)
+    lines: list[str] = []
+    config = FinetuneConfig(image_size=SIZE, epochs=3, batch_size=32, pairs_per_epoch=320, precision="bf16",
+                            device="cpu")
+    clf = finetune(TASK, train, val, tmp_path / "bf16.safetensors", config, progress=False, log=lines.append)
+    assert any("device cpu (bf16 autocast)" in line for line in lines)
+    assert clf.card.training["config"]["precision"] == "bf16"
+    assert all(p.dtype == torch.float32 for p in clf.model.parameters())  # master weights stay fp32
+    hist = clf.card.training["history"]
+    assert hist[-1]["train_loss"] < hist[0]["train_loss"]
+    # the matmuls really ran in bf16: a step's logits come out of autocast as bf16
+    from clipmotion.vision.train import model_inputs, train_step
+
+    tokens = tokenizer("small")(list(clf.card.texts))
+    opt = torch.optim.SGD(clf.model.parameters(), lr=0.0)
+    idx = np.arange(8)
+    y = torch.from_numpy(clf.targets(train.labels[idx]))
+    _, logits = train_step(clf.model.train(), model_inputs(clf.model, train, idx), y, tokens, opt, amp=True)
+    assert logits.dtype == torch.bfloat16

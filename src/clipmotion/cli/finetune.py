@@ -38,11 +38,15 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, help=_FROM_CONFIG)
     p.add_argument("--threads", type=int, help=f"torch CPU threads {_FROM_CONFIG}")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help=_FROM_CONFIG)
+    p.add_argument("--precision", choices=("auto", "fp32", "bf16"),
+                   help="bf16: forward pass under bf16 autocast, also on the CPU (its matrix units); "
+                        f"auto: bf16 on a GPU, fp32 on the CPU {_FROM_CONFIG}")
     p.add_argument("--resume", action="store_true", help="continue from OUT.resume.pt")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
 
 
-_CONFIG_FLAGS = ("arch", "image_size", "epochs", "batch_size", "lr", "pairs_per_epoch", "seed", "threads", "device")
+_CONFIG_FLAGS = ("arch", "image_size", "epochs", "batch_size", "lr", "pairs_per_epoch", "seed", "threads", "device",
+                "precision")
 """Flags that are ``FinetuneConfig`` fields of the same name; unset ones keep the dataclass default."""
 
 

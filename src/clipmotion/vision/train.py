@@ -10,7 +10,9 @@ image→text contrastive loss with the task's fixed set of class texts as the ca
 
 After every epoch the model is evaluated on the held-out episodes and the checkpoint
 (and the resume state) are written atomically, so ``--resume`` continues after the last
-finished epoch. On a GPU the forward pass runs under bf16 autocast.
+finished epoch. The forward pass runs under bf16 autocast on a GPU, and on the CPU with
+``precision="bf16"`` (its matrix units: 1.36x the pairs/s of fp32 for the small config,
+``benchmarks/bench_vision.py``); weights, AdamW state and the loss stay fp32.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from clipmotion.vision.pairs import PairSet
 from clipmotion.vision.texts import check_kind, class_names, targets
 
 RESUME_SUFFIX = ".resume.pt"
+PRECISIONS = ("auto", "fp32", "bf16")
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,8 @@ class FinetuneConfig:
     device: str = "auto"
     """``auto`` (cuda when present), ``cpu`` or ``cuda``."""
     eval_batch_size: int = 256
+    precision: str = "auto"
+    """``auto`` (bf16 autocast on a GPU, fp32 on the CPU), ``fp32`` or ``bf16`` (autocast on either)."""
 
     def __post_init__(self) -> None:
         check_kind(self.kind)
@@ -97,6 +102,8 @@ class FinetuneConfig:
             raise ValueError("lr, weight_decay, warmup_steps and pairs_per_epoch must be >= 0")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"device must be auto, cpu or cuda, got {self.device!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         ModelConfig(self.arch, self.image_size, self.frames)  # validates the size
 
     @property
@@ -107,6 +114,10 @@ class FinetuneConfig:
         if self.lr > 0:
             return self.lr
         return 1e-3 if pretrained.random_init else 1e-5
+
+    def autocast(self, device: torch.device) -> bool:
+        """Whether the forward pass runs under bf16 autocast on ``device``."""
+        return self.precision == "bf16" or (self.precision == "auto" and device.type == "cuda")
 
     def resolve_device(self) -> torch.device:
         if self.device == "auto":
@@ -356,7 +367,7 @@ def finetune(
         history, start_epoch = _load_resume_state(state, saved, model, opt, sched)
         if start_epoch >= config.epochs:
             log(f"already trained {start_epoch} of {config.epochs} epochs; nothing to do")
-    amp = device.type == "cuda"
+    amp = config.autocast(device)
     for line in _setup_lines(train, val, names, y_train, f"{device}{' (bf16 autocast)' if amp else ''}", lr,
                              steps_per_epoch, config):  # fmt: skip
         log(line)
