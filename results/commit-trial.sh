@@ -6,7 +6,7 @@
 # Usage: results/commit-trial.sh MESSAGE PATH...
 set -u
 MESSAGE=$1; shift
-files=$(git ls-files --others --modified --exclude-standard -- "$@" | grep -E '(config\.json|metrics\.csv|grid\.json|wall-times\.txt)$')
+files=$(git ls-files --others --modified --exclude-standard -- "$@" | grep -E '(config\.json|metrics\.csv|grid\.json|wall-times\.txt|refresh\.csv)$')
 [ -z "$files" ] && exit 0
 for i in 1 2 3 4 5; do
   git add $files && git commit -q -m "$MESSAGE" -- $files && exit 0

@@ -285,8 +285,10 @@ def _refresh_run(path, tmp_path, name: str, steps: int):
     from clipmotion.agents import DDPGConfig
     from clipmotion.experiments.trainer import TrainConfig, Trainer
 
-    options = {"model": str(path), "refresh_every": "100", "refresh_steps": str(steps), "refresh_batch_size": "16",
-               "refresh_log": str(tmp_path / f"{name}.csv")}  # fmt: skip
+    options = {"model": str(path), "refresh_every": "100", "refresh_steps": str(steps), "refresh_batch_size": "16"}
+    log = tmp_path / name / "refresh.csv"  # the trainer's default: the run folder
+    if steps:
+        options["refresh_log"] = str(log := tmp_path / f"{name}.csv")
     cfg = TrainConfig(task=TASK.name, reward="motion-image", reward_options=options, steps=300, episode_steps=50,
                       updates_per_episode=2, warmup_samples=100, batch_size=32, eval_every=300, eval_episodes=1,
                       eval_horizon=50, agent=DDPGConfig(hidden_dim=32, feature_dim=16))  # fmt: skip
@@ -294,7 +296,9 @@ def _refresh_run(path, tmp_path, name: str, steps: int):
     trainer.train()
     reward = trainer.sampler.workers[0].reward_model  # the instance that scored the episodes
     trainer.close()
-    return reward, (tmp_path / f"{name}.csv").read_text().splitlines()
+    if not steps:  # the default log path is not written into the run's config
+        assert "refresh_log" not in trainer.run.read_config()["reward_options"]
+    return reward, log.read_text().splitlines()
 
 
 def test_on_policy_refresh_measures_the_agents_transitions_then_fine_tunes(trained, tmp_path):

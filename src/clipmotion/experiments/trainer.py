@@ -146,6 +146,9 @@ class TrainConfig:
         return cls(**data)
 
 
+REFRESH_LOG = "refresh.csv"
+"""An on-policy-refreshed image reward's measurements, one row per refresh (in the run folder)."""
+
 METRIC_FIELDS = (
     "samples", "episodes", "updates", "wall_s",
     "success_rate", "success_rate_early", "env_return", "motion_return", "train_return",
@@ -222,6 +225,15 @@ def newest_loadable_checkpoint(run: RunDir) -> LoadedCheckpoint | None:
     return None
 
 
+def _with_refresh_log(options: dict[str, Any], run: RunDir) -> dict[str, Any]:
+    """The reward options the sampler builds its reward with: an image reward that refreshes
+    (``refresh_every``) logs its measurements to ``RUN_DIR/refresh.csv`` unless told otherwise."""
+    options = dict(options)
+    if "refresh_every" in options and "refresh_log" not in options:
+        options["refresh_log"] = str(run.path / REFRESH_LOG)
+    return options
+
+
 class Trainer:
     """Owns the agent, replay buffer, sampler, evaluator and run folder of one run."""
 
@@ -244,7 +256,7 @@ class Trainer:
             seed=cfg.seed,
             agent=cfg.agent.to_dict(),
             reward=cfg.reward,
-            reward_options=dict(cfg.reward_options),
+            reward_options=_with_refresh_log(cfg.reward_options, run),
             render=_render_for(self.reward_model, cfg) if needs_frames else None,
             torch_threads=cfg.torch_threads,
             track_stage=stage_dim(self.reward_model) > 0,
