@@ -145,3 +145,22 @@ def test_the_mechanism_fails_without_committed_runs_or_command(fixture_repo, tmp
     (fixture_repo / "results/tiny/README.md").write_text("clipmotion report results/tiny/runs --out elsewhere\n")
     with pytest.raises(AssertionError, match="records no `clipmotion report RUNS --out results/tiny`"):
         regenerate(fixture_repo, "results/tiny/REPORT.md", tmp_path / "b")
+
+
+def test_vision_agents_table_is_regenerated_from_committed_metrics(tmp_path):
+    """results/vision-agents/table.md (quoted by its README) comes from the committed eval-model files."""
+    import importlib.util
+
+    folder = "results/vision-agents"
+    files = git_files(REPO, folder)
+    assert f"{folder}/table.md" in files and f"{folder}/summarize.py" in files
+    metrics = [f for f in files if f.endswith("-eval/metrics.json")]
+    assert metrics, "no committed eval-model metrics.json under results/vision-agents"
+    for f in metrics:  # only what is committed
+        dest = tmp_path / Path(f).relative_to(folder)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(REPO / f, dest)
+    spec = importlib.util.spec_from_file_location("vision_agents_summarize", REPO / folder / "summarize.py")
+    summarize = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(summarize)
+    assert summarize.table(tmp_path) == (REPO / folder / "table.md").read_text()

@@ -324,6 +324,15 @@ def test_on_policy_refresh_measures_the_agents_transitions_then_fine_tunes(train
     assert all(torch.equal(kept[k], original[k]) for k in original)
     # the first chunk was scored by the same, untouched model in both runs
     assert measured.refresher.history[0]["accuracy"] == rows[0]["accuracy"]
+    # a run whose model was fine-tuned cannot resume (its refreshed weights are not checkpointed);
+    # a measure-only run can
+    from clipmotion.experiments.run_dir import RunDir
+    from clipmotion.experiments.trainer import TrainConfig, Trainer, _check_resumable_reward
+
+    with pytest.raises(ValueError, match=r"cannot resume .*refresh_steps=3.*rerun it from the start"):
+        Trainer.resume(tmp_path / "refresh")
+    measure_run = RunDir.open(tmp_path / "measure")
+    _check_resumable_reward(TrainConfig.from_dict(measure_run.read_config()), measure_run)
 
 
 def test_refresh_options_are_checked():

@@ -234,6 +234,23 @@ def _with_refresh_log(options: dict[str, Any], run: RunDir) -> dict[str, Any]:
     return options
 
 
+def _check_resumable_reward(config: TrainConfig, run: RunDir) -> None:
+    """An image reward that fine-tunes itself during the run (on-policy refresh) cannot be
+    resumed: its refreshed weights and pool are not in the checkpoints, and restarting from
+    the original model would silently change the reward mid-run."""
+    options = config.reward_options
+    if "refresh_every" not in options:
+        return
+    from clipmotion.vision.refresh import refresh_config
+
+    if refresh_config(options).steps > 0:
+        raise ValueError(
+            f"cannot resume {run.path}: its reward ({config.reward}) fine-tunes its model during the run "
+            f"(refresh_steps={options.get('refresh_steps', refresh_config(options).steps)}), and the refreshed "
+            "weights are not checkpointed; rerun it from the start (a measure-only reward, refresh_steps=0, resumes)"
+        )
+
+
 class Trainer:
     """Owns the agent, replay buffer, sampler, evaluator and run folder of one run."""
 
@@ -298,8 +315,9 @@ class Trainer:
         A checkpoint with a damaged file is skipped, with a warning, for the newest one that loads.
         """
         run = RunDir.open(path)
-        run.remove_partial_checkpoints()
         config = TrainConfig.from_dict(run.read_config())
+        _check_resumable_reward(config, run)
+        run.remove_partial_checkpoints()
         if steps is not None and steps != config.steps:
             config = TrainConfig.from_dict({**config.to_dict(), "steps": steps})
             from clipmotion.experiments.run_dir import atomic_write_json
