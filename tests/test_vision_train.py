@@ -226,10 +226,11 @@ def test_cli_finetune_and_eval_model(data_dir, tmp_path, capsys):
     out = tmp_path / "cli.safetensors"
     rc = main(["finetune", "--task", TASK.name, "--data", str(data_dir), "--out", str(out), "--image-size", "32",
                "--epochs", "1", "--pairs-per-epoch", "64", "--batch-size", "32", "--val-fraction", "0.25",
-               "--no-progress"])
+               "--no-progress", "--reversed-pairs", "--precision", "bf16"])
     assert rc == 0
     text = capsys.readouterr().out
     assert "RANDOMLY INITIALISED" in text and "val:" in text
+    assert "(1200 of them reversed)" in text and "(bf16 autocast)" in text
     rc = main(["eval-model", "--model", str(out), "--data", str(data_dir), "--out-dir", str(tmp_path / "ev")])
     assert rc == 0
     doc = json.loads((tmp_path / "ev" / "metrics.json").read_text())
@@ -375,3 +376,44 @@ def test_bf16_precision_trains_under_cpu_autocast_with_fp32_weights(splits, tmp_
     y = torch.from_numpy(clf.targets(train.labels[idx]))
     _, logits = train_step(clf.model.train(), model_inputs(clf.model, train, idx), y, tokens, opt, amp=True)
     assert logits.dtype == torch.bfloat16
+
+
+def test_reversed_pairs_are_the_frames_backwards_with_the_state_labels_of_s_prime_s(data_dir, splits, tmp_path):
+    from clipmotion.data.dataset import read_shard
+    from clipmotion.rewards import MotionLabeller
+
+    train, val = splits
+    both = read_split(data_dir, TASK, "train", VAL, 0, reversed_pairs=True)
+    n = len(train)
+    assert len(both) == 2 * n and both.reverse.tolist() == [False] * n + [True] * n
+    idx = np.arange(n)
+    o, o2 = both.pairs(idx)
+    r, r2 = both.pairs(idx + n)
+    assert np.array_equal(r, o2) and np.array_equal(r2, o)  # the same two frames, swapped
+    assert np.array_equal(both.labels[:n], train.labels) and np.array_equal(both.episodes[n:], train.episodes)
+    # the reversed labels are the labeller's on (s', s), recomputed here from the shards' states
+    labeller, expected = MotionLabeller(TASK), {}
+    for shard in sorted(data_dir.glob("shard-*.h5")):
+        data, _ = read_shard(shard)
+        for i in range(len(data.length)):
+            frows, _ = data.episode_slices(i)
+            obs = data.observations[frows]
+            expected[int(data.episode_index[i])] = labeller.labels(obs[1:], obs[:-1])
+    want = np.concatenate([expected[int(e)] for e in dict.fromkeys(train.episodes.tolist())])
+    assert np.array_equal(both.labels[n:], want)
+    assert (both.labels[n:] != train.labels).mean() > 0.2  # played backwards, many motions change label
+    # a split of the doubled set stays by episode: no episode on both sides
+    a, b = both.split(0.5, seed=1)
+    assert set(a.episodes.tolist()).isdisjoint(b.episodes.tolist())
+    # fine-tuning on them, and the checks that config and pairs agree
+    config = FinetuneConfig(image_size=SIZE, epochs=1, batch_size=32, pairs_per_epoch=64, reversed_pairs=True)
+    lines: list[str] = []
+    clf = finetune(TASK, both, val, tmp_path / "rev.safetensors", config, progress=False, log=lines.append)
+    assert clf.card.training["config"]["reversed_pairs"] is True
+    assert any(f"({n} of them reversed)" in line for line in lines)
+    with pytest.raises(ValueError, match="training pairs hold none"):
+        finetune(TASK, train, val, tmp_path / "x.safetensors", config, progress=False, log=lambda s: None)
+    with pytest.raises(ValueError, match="held-out pairs must be forward pairs"):
+        finetune(TASK, both, both, tmp_path / "x.safetensors", config, progress=False, log=lambda s: None)
+    with pytest.raises(ValueError, match="reversed_pairs needs a pair model"):
+        FinetuneConfig(kind="zsrm", reversed_pairs=True)

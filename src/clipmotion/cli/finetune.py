@@ -33,6 +33,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lr", type=float, help=f"0 = 1e-3 from random init, 1e-5 from pretrained {_FROM_CONFIG}")
     p.add_argument("--pairs-per-epoch", type=int, help=f"pairs drawn per epoch, 0 = the training split {_FROM_CONFIG}")
     p.add_argument("--no-balance", action="store_true", help="uniform instead of class-balanced sampling")
+    p.add_argument("--reversed-pairs", action="store_true",
+                   help="also train on every pair played backwards (o', o), labelled by the state labeller on (s', s)")
     p.add_argument("--val-fraction", type=float, default=0.1, help="share of episodes held out (default 0.1)")
     p.add_argument("--split-seed", type=int, default=0, help="seed of the episode split (default 0)")
     p.add_argument("--seed", type=int, help=_FROM_CONFIG)
@@ -70,10 +72,11 @@ def run(args: argparse.Namespace) -> int:
     pretrained = args.pretrained
     if pretrained == "auto":
         pretrained = "openai" if arch == "RN50-quickgelu" else "none"
-    given.update(arch=arch, kind=args.kind, pretrained=pretrained, balanced=not args.no_balance)
+    given.update(arch=arch, kind=args.kind, pretrained=pretrained, balanced=not args.no_balance,
+                 reversed_pairs=args.reversed_pairs)
     config = FinetuneConfig(**given)
     data = Path(args.data)
-    train = read_split(data, task, "train", args.val_fraction, args.split_seed)
+    train = read_split(data, task, "train", args.val_fraction, args.split_seed, reversed_pairs=config.reversed_pairs)
     val = read_split(data, task, "val", args.val_fraction, args.split_seed)
     finetune(
         task, train, val, args.out, config, resume=args.resume, progress=not args.no_progress,

@@ -4,6 +4,12 @@
 pair ``t`` as frames ``t, t+1``, so a pair costs one frame of memory, not two. Labels are
 the state labeller's motion indices (``MotionLabeller``), computed from the states.
 
+A pair can also be *reversed*, ``(o', o)``: the same two frames played backwards, labelled by
+the state labeller on ``(s', s)`` (:func:`clipmotion.vision.datasets.read_split` with
+``reversed_pairs=True``). Labels depend only on the two states, so these labels are exact:
+a reach played backwards is a retreat (*unwanted*), and the model has to learn which way
+the arm moved, the very cue an agent's retreats and hovering test it on.
+
 A dataset folder written by ``clipmotion collect`` becomes a PairSet through
 :func:`clipmotion.vision.datasets.read_split`.
 """
@@ -34,9 +40,15 @@ class PairSet:
     """``(N,)`` int64: episode id of each pair (for the split by episode)."""
     render: RenderConfig
     task: str
+    reverse: np.ndarray | None = None
+    """``(N,)`` bool: the pair is ``(o', o)`` (frames ``t+1, t``); None = no pair is reversed."""
 
     def __post_init__(self) -> None:
         n = len(self.first)
+        if self.reverse is None:
+            object.__setattr__(self, "reverse", np.zeros(n, dtype=bool))
+        if self.reverse.shape != (n,) or self.reverse.dtype != bool:
+            raise ValueError(f"PairSet: reverse must be ({n},) bool, got {self.reverse.shape} {self.reverse.dtype}")
         if not (len(self.labels) == len(self.policies) == len(self.episodes) == n):
             raise ValueError("PairSet: first, labels, policies and episodes must have the same length")
         if self.frames.dtype != np.uint8 or self.frames.ndim != 4 or self.frames.shape[-1] != 3:
@@ -82,9 +94,9 @@ class PairSet:
         )
 
     def pairs(self, idx: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
-        """``(o, o')`` uint8 ``(B, H, W, 3)`` each for the pairs ``idx``."""
-        rows = self.first[idx]
-        return self.frames[rows], self.frames[rows + 1]
+        """``(o, o')`` uint8 ``(B, H, W, 3)`` each for the pairs ``idx`` (a reversed pair: frames t+1, t)."""
+        rows, back = self.first[idx], self.reverse[idx]
+        return self.frames[rows + back], self.frames[rows + ~back]
 
     def subset(self, mask: np.ndarray) -> PairSet:
         """The pairs where ``mask`` holds (frames shared, not copied)."""
@@ -96,6 +108,26 @@ class PairSet:
             self.episodes[mask],
             self.render,
             self.task,
+            self.reverse[mask],
+        )
+
+    def with_reversed(self, labels: np.ndarray) -> PairSet:
+        """These pairs followed by each of them reversed, ``(o', o)``, with ``labels`` (the state
+        labeller's on ``(s', s)``); the reversed pairs keep their episode, so a split stays by episode."""
+        labels = np.asarray(labels, dtype=np.int64)
+        if labels.shape != self.labels.shape:
+            raise ValueError(f"PairSet.with_reversed: {labels.shape} labels for {len(self)} pairs")
+        if self.reverse.any():
+            raise ValueError("PairSet.with_reversed: some pairs are reversed already")
+        return PairSet(
+            self.frames,
+            np.concatenate([self.first, self.first]),
+            np.concatenate([self.labels, labels]),
+            np.concatenate([self.policies, self.policies]),
+            np.concatenate([self.episodes, self.episodes]),
+            self.render,
+            self.task,
+            np.concatenate([np.zeros(len(self), dtype=bool), np.ones(len(self), dtype=bool)]),
         )
 
     def split(self, val_fraction: float, seed: int = 0) -> tuple[PairSet, PairSet]:

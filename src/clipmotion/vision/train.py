@@ -87,6 +87,10 @@ class FinetuneConfig:
     device: str = "auto"
     """``auto`` (cuda when present), ``cpu`` or ``cuda``."""
     eval_batch_size: int = 256
+    reversed_pairs: bool = False
+    """Train also on every training pair played backwards, ``(o', o)``, labelled by the state
+    labeller on ``(s', s)`` (``motion`` only; the caller reads them: ``read_split(...,
+    reversed_pairs=True)``). The held-out pairs stay forward."""
     precision: str = "auto"
     """``auto`` (bf16 autocast on a GPU, fp32 on the CPU), ``fp32`` or ``bf16`` (autocast on either)."""
 
@@ -102,6 +106,8 @@ class FinetuneConfig:
             raise ValueError("lr, weight_decay, warmup_steps and pairs_per_epoch must be >= 0")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"device must be auto, cpu or cuda, got {self.device!r}")
+        if self.reversed_pairs and self.kind != "motion":
+            raise ValueError("reversed_pairs needs a pair model (kind motion); ZSRM sees one frame")
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         ModelConfig(self.arch, self.image_size, self.frames)  # validates the size
@@ -184,7 +190,15 @@ def _same_setup(saved: ModelCard, card: ModelCard, where: Path) -> None:
             raise ValueError(f"{where}: cannot resume: the checkpoint's {what} is {a}, this run's is {b}")
 
 
-def _check_pairs(task: TaskSpec, train: PairSet, val: PairSet) -> None:
+def _check_pairs(task: TaskSpec, train: PairSet, val: PairSet, config: FinetuneConfig) -> None:
+    if bool(train.reverse.any()) != config.reversed_pairs:
+        raise ValueError(
+            "the config says reversed_pairs=True but the training pairs hold none: read them with "
+            "read_split(..., reversed_pairs=True)" if config.reversed_pairs else
+            "the training pairs hold reversed pairs but the config says reversed_pairs=False"
+        )  # fmt: skip
+    if val.reverse.any():
+        raise ValueError("the held-out pairs must be forward pairs (o, o'), as the reward sees them")
     if train.task != task.name or val.task != task.name:
         raise ValueError(f"pairs of task {train.task!r}/{val.task!r}, but fine-tuning for {task.name!r}")
     if train.render != val.render:
@@ -303,7 +317,8 @@ def _setup_lines(train: PairSet, val: PairSet, names: tuple[str, ...], y_train: 
     """What the run trains on and how, in two log lines."""
     counts = dict(zip(names, np.bincount(y_train, minlength=len(names)).tolist(), strict=True))
     return (
-        f"train: {len(train)} pairs from {len(np.unique(train.episodes))} episodes, val: {len(val)} pairs from "
+        f"train: {len(train)} pairs ({int(train.reverse.sum())} of them reversed) from "
+        f"{len(np.unique(train.episodes))} episodes, val: {len(val)} pairs from "
         f"{len(np.unique(val.episodes))} held-out episodes; classes {counts}",
         f"device {device}, lr {lr:g}, {steps} steps/epoch of "
         f"{config.batch_size}, {'class-balanced' if config.balanced else 'uniform'} sampling",
@@ -341,7 +356,7 @@ def finetune(
 ) -> ImageClassifier:
     """Fine-tune on ``train``, evaluate on ``val`` each epoch, write ``out`` after each epoch."""
     out = Path(out)
-    _check_pairs(task, train, val)
+    _check_pairs(task, train, val, config)
     torch.set_num_threads(config.threads)
     device = config.resolve_device()
     names = class_names(task, config.kind)
