@@ -53,6 +53,17 @@ def table(root: Path = HERE) -> str:
         out += [_row(t, m) for t, m in found] or ["| (no model evaluated yet) | | | | |"]
         met = sum(_row(t, m).endswith("| yes |") for t, m in found)
         out += ["", f"Meets the goal on the agent episodes: {met} of {len(found)} tasks.", ""]
+    levers = sorted(
+        (t, p.parent.name.removesuffix("-eval"), json.loads(p.read_text()))
+        for t in TASKS
+        for p in (root / t).glob("*-eval/metrics.json")
+        if p.parent.name.split("-")[0] not in ("old", "motion", "zsrm")
+    )
+    if levers:
+        out += ["## Levers (lever.sh NAME), on the same held-out agent episodes", "",
+                HEADER.replace("| task |", "| task | lever and model |"), "|---|---|---|---|---|---|"]  # fmt: skip
+        out += [_row(f"{t} | {name}", m) for t, name, m in levers]
+        out.append("")
     old = [(t, n, root / t / f"old-{n}-eval" / "metrics.json") for t in TASKS for n in ("motion-image", "zsrm")]
     old = [(t, n, json.loads(p.read_text())) for t, n, p in old if p.is_file()]
     if old:
