@@ -3,7 +3,7 @@
 #   bash results/vision-agents/lever.sh CLIPMOTION TASK NAME "KINDS" FLAG...
 # e.g. nobalance "motion zsrm" --no-balance       (uniform instead of class-balanced sampling)
 #      reversed  motion --reversed-pairs          (also every pair played backwards)
-#      reversed-nobalance motion --reversed-pairs --no-balance
+
 # Checkpoints: models/agents-NAME/TASK/; logs and eval-model metrics:
 # results/vision-agents/TASK/NAME-<model>-{train.log,eval/}.
 set -euo pipefail
