@@ -286,3 +286,19 @@ def test_report_cli_parses_split_fields():
     assert args.split == ("agent.precision", "agent.compile") and args.baseline == "default"
     with pytest.raises(SystemExit):
         build_parser().parse_args(["report", "runs", "--split", " , "])
+
+
+def test_split_by_a_reward_option_leaves_it_out_of_rewards_that_do_not_take_it(tmp_path):
+    root = tmp_path / "runs"
+    for arm, steps in (("measure", "0"), ("refresh", "100")):
+        run = make_run(root / arm, "pick-place-v3", "motion-image", 0, [0.0, 0.1, 0.2])
+        config = json.loads((run / "config.json").read_text())
+        config["reward_options"] = {"model": "m.safetensors", "refresh_steps": steps}
+        (run / "config.json").write_text(json.dumps(config))
+    make_run(root / "state", "pick-place-v3", "default", 0, [0.0, 0.3, 0.6])  # no reward_options at all
+    groups = load_groups(root, split=("reward_options.refresh_steps",))
+    assert sorted(r for _, r in groups) == [
+        "default", "motion-image (refresh_steps=0)", "motion-image (refresh_steps=100)"
+    ]
+    with pytest.raises(ReportError, match=r"no run has 'reward_options.refresh_step' to split by"):
+        load_groups(root, split=("reward_options.refresh_step",))  # misspelt: no run has it

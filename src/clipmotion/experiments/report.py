@@ -95,12 +95,20 @@ def config_value(config: dict[str, Any], field: str, source: Path) -> Any:
     return value
 
 
+OPTIONAL_SPLIT = "reward_options."
+"""Split fields under here may be missing from a run: each reward takes its own options (a
+state reward has no ``refresh_steps``), so such a run's label leaves the field out. That at
+least one run has the field is checked by :func:`load_groups` (a misspelt field is an error)."""
+
+
 def split_label(reward: str, config: dict[str, Any], split: Sequence[str], source: Path) -> str:
     """``reward`` with the values of the ``split`` fields appended: "motion-state (precision=bf16)"."""
-    if not split:
-        return reward
-    parts = [f"{f.rsplit('.', 1)[-1]}={config_value(config, f, source)}" for f in split]
-    return f"{reward} ({', '.join(parts)})"
+    parts = [
+        f"{f.rsplit('.', 1)[-1]}={config_value(config, f, source)}"
+        for f in split
+        if not (f.startswith(OPTIONAL_SPLIT) and f.removeprefix(OPTIONAL_SPLIT) not in config.get("reward_options", {}))
+    ]
+    return f"{reward} ({', '.join(parts)})" if parts else reward
 
 
 def read_run(run: Path, metric: str = "success_rate", split: Sequence[str] = ()) -> Curve:
@@ -143,6 +151,14 @@ def read_run(run: Path, metric: str = "success_rate", split: Sequence[str] = ())
     return Curve(str(config["task"]), reward, int(config["seed"]), np.array(samples), s, run)
 
 
+def _reward_options(run: Path) -> dict[str, Any]:
+    try:
+        options = json.loads((run / "config.json").read_text()).get("reward_options", {})
+    except (OSError, json.JSONDecodeError):
+        return {}  # read_run reports the broken file
+    return options if isinstance(options, dict) else {}
+
+
 def find_runs(root: Path) -> list[Path]:
     """Run folders below ``root``: folders holding a ``config.json`` and a ``metrics.csv``
     (or a ``config.json`` alone, so that a run missing its metrics is reported, not skipped)."""
@@ -158,7 +174,12 @@ def load_groups(root: Path, metric: str = "success_rate", split: Sequence[str] =
     if metric not in SUCCESS_METRICS:
         raise ReportError(f"unknown metric {metric!r}; allowed: {', '.join(SUCCESS_METRICS)}")
     groups: dict[tuple[str, str], Group] = {}
-    for run in find_runs(Path(root)):
+    runs = find_runs(Path(root))
+    for name in (f for f in split if f.startswith(OPTIONAL_SPLIT)):
+        key = name.removeprefix(OPTIONAL_SPLIT)
+        if not any(key in _reward_options(run) for run in runs):
+            raise ReportError(f"{root}: no run has {name!r} to split by (no reward takes option {key!r})")
+    for run in runs:
         c = read_run(run, metric, split)
         if len(c.samples) == 0:
             continue  # started, not yet evaluated
