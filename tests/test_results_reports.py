@@ -164,3 +164,21 @@ def test_vision_agents_table_is_regenerated_from_committed_metrics(tmp_path):
     summarize = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(summarize)
     assert summarize.table(tmp_path) == (REPO / folder / "table.md").read_text()
+
+
+def test_image_refresh_table_is_regenerated_from_committed_refresh_logs(tmp_path):
+    """results/image-100k/refresh.md (quoted by its README) comes from the committed refresh.csv files."""
+    import importlib.util
+
+    folder = "results/image-100k"
+    files = git_files(REPO, folder)
+    logs = [f for f in files if f.endswith("/refresh.csv")]
+    assert f"{folder}/refresh.md" in files and logs
+    for f in logs:  # only what is committed
+        dest = tmp_path / Path(f).relative_to(folder)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(REPO / f, dest)
+    spec = importlib.util.spec_from_file_location("image_refresh_plot", REPO / folder / "plot_refresh.py")
+    plot_refresh = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(plot_refresh)
+    assert plot_refresh.table(plot_refresh.read_logs(tmp_path)) == (REPO / folder / "refresh.md").read_text()
