@@ -147,38 +147,35 @@ def test_the_mechanism_fails_without_committed_runs_or_command(fixture_repo, tmp
         regenerate(fixture_repo, "results/tiny/REPORT.md", tmp_path / "b")
 
 
-def test_vision_agents_table_is_regenerated_from_committed_metrics(tmp_path):
-    """results/vision-agents/table.md (quoted by its README) comes from the committed eval-model files."""
+def committed_script_inputs(folder: str, suffix: str, script: str, tmp: Path):
+    """A results script's module and a copy of the committed files under ``folder`` ending in
+    ``suffix`` (its inputs: only what is committed), laid out under ``tmp`` as in ``folder``."""
     import importlib.util
 
-    folder = "results/vision-agents"
     files = git_files(REPO, folder)
-    assert f"{folder}/table.md" in files and f"{folder}/summarize.py" in files
-    metrics = [f for f in files if f.endswith("-eval/metrics.json")]
-    assert metrics, "no committed eval-model metrics.json under results/vision-agents"
-    for f in metrics:  # only what is committed
-        dest = tmp_path / Path(f).relative_to(folder)
+    inputs = [f for f in files if f.endswith(suffix)]
+    assert f"{folder}/{script}" in files and inputs, f"no committed {script} or *{suffix} under {folder}"
+    for f in inputs:
+        dest = tmp / Path(f).relative_to(folder)
         dest.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(REPO / f, dest)
-    spec = importlib.util.spec_from_file_location("vision_agents_summarize", REPO / folder / "summarize.py")
-    summarize = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(summarize)
+    spec = importlib.util.spec_from_file_location(f"results_{Path(script).stem}", REPO / folder / script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_vision_agents_table_is_regenerated_from_committed_metrics(tmp_path):
+    """results/vision-agents/table.md (quoted by its README) comes from the committed eval-model files."""
+    folder = "results/vision-agents"
+    assert f"{folder}/table.md" in git_files(REPO, folder)
+    summarize = committed_script_inputs(folder, "-eval/metrics.json", "summarize.py", tmp_path)
     assert summarize.table(tmp_path) == (REPO / folder / "table.md").read_text()
 
 
 def test_image_refresh_table_is_regenerated_from_committed_refresh_logs(tmp_path):
     """results/image-100k/refresh.md (quoted by its README) comes from the committed refresh.csv files."""
-    import importlib.util
-
     folder = "results/image-100k"
-    files = git_files(REPO, folder)
-    logs = [f for f in files if f.endswith("/refresh.csv")]
-    assert f"{folder}/refresh.md" in files and logs
-    for f in logs:  # only what is committed
-        dest = tmp_path / Path(f).relative_to(folder)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(REPO / f, dest)
-    spec = importlib.util.spec_from_file_location("image_refresh_plot", REPO / folder / "plot_refresh.py")
-    plot_refresh = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(plot_refresh)
+    assert f"{folder}/refresh.md" in git_files(REPO, folder)
+    plot_refresh = committed_script_inputs(folder, "/refresh.csv", "plot_refresh.py", tmp_path)
     assert plot_refresh.table(plot_refresh.read_logs(tmp_path)) == (REPO / folder / "refresh.md").read_text()

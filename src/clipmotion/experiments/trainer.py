@@ -243,11 +243,12 @@ def _check_resumable_reward(config: TrainConfig, run: RunDir) -> None:
         return
     from clipmotion.vision.refresh import refresh_config
 
-    if refresh_config(options).steps > 0:
+    steps = refresh_config(options).steps
+    if steps > 0:
         raise ValueError(
             f"cannot resume {run.path}: its reward ({config.reward}) fine-tunes its model during the run "
-            f"(refresh_steps={options.get('refresh_steps', refresh_config(options).steps)}), and the refreshed "
-            "weights are not checkpointed; rerun it from the start (a measure-only reward, refresh_steps=0, resumes)"
+            f"(refresh_steps={steps}), and the refreshed weights are not checkpointed; rerun it from the "
+            "start (a measure-only reward, refresh_steps=0, resumes)"
         )
 
 
