@@ -54,6 +54,16 @@ def figures(v: SpecValidation) -> str:
     return f"{v.in_order:.0%} · {g.agreement:.1%} · {g.precision:.0%}/{g.recall:.0%} · {v.random_unwanted:.0%}"
 
 
+def goal_text(g, name: str = "") -> str:
+    """A goal predicate in a few words: ``object xz ≤ 0.05``, ``wrench z > 0``, with its
+    scale and offset when it has them."""
+    parts = [name, g.axes] if name else [g.axes]
+    parts.append(f"> {g.above:g}" if g.above is not None else f"≤ {g.within:g}")
+    if tuple(g.scale) != (1.0, 1.0, 1.0):
+        parts.append(f"scale {list(g.scale)}")
+    return " ".join(parts)
+
+
 def why(inf, hand: TaskSpec) -> str:
     """Why the hand-written sequence was not chosen."""
     want = signature(hand)
@@ -80,6 +90,40 @@ class Timeout(Exception):
     pass
 
 
+def unshipped_envs() -> list[str]:
+    """The Metaworld v3 envs with a scripted expert that no shipped spec names."""
+    import metaworld
+    from metaworld.policies import ENV_POLICY_MAP
+
+    named = {load_task(name).env_name for name in known_tasks()}
+    return sorted(set(metaworld.ALL_V3_ENVIRONMENTS) & set(ENV_POLICY_MAP) - named)
+
+
+def infer_unshipped(env: str, args) -> tuple[str, bool]:
+    """Infer a spec for an env without a hand-written one; its table row, and whether it
+    passes every criterion on the held-out episodes."""
+    t0 = time.perf_counter()
+    signal.alarm(args.cap)
+    try:
+        inf = infer_spec(env, demos=demonstrations(env, args.expert, args.random, seed=0))
+        spec = inf.spec
+        ex, _ = rollouts(spec, args.expert, 0, episode_steps_for(spec), EXPERT_SEED, RANDOM_SEED)
+        _, rd = rollouts(spec, 0, args.random, PAPER_EPISODE_STEPS, EXPERT_SEED, RANDOM_SEED)
+        v = score(spec, ex, rd)
+    except Timeout:
+        return f"| {env} | — | — | — | — | timed out after {args.cap} s |", False
+    except ValueError as e:
+        return f"| {env} | — | — | — | — | error: {e} |", False
+    finally:
+        signal.alarm(0)
+    verdict = "passes every criterion" if v.passed else "fails: " + "; ".join(v.failures())
+    row = (
+        f"| {env} | {' → '.join(spec.motion_names)} | {goal_text(spec.goal, spec.goal.object)} | {figures(v)} | "
+        f"{time.perf_counter() - t0:.0f} | {verdict} |"
+    )
+    return row, v.passed
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--expert", type=int, default=4)
@@ -95,8 +139,17 @@ def main() -> int:
     rows, n_exact, n_good, n_pass, n_all_ge, done = [], 0, 0, 0, 0, 0
     fails = []
     t_start = time.perf_counter()
-    tasks = args.tasks or known_tasks()
+    shipped = known_tasks()
+    tasks = args.tasks or shipped + unshipped_envs()
+    others, n_others, n_others_pass = [], 0, 0
     for name in tasks:
+        if name not in shipped:
+            row, passed = infer_unshipped(name, args)
+            others.append(row)
+            n_others += 1
+            n_others_pass += passed
+            print(f"{name}: {'passes' if passed else 'fails'} (no hand-written spec)", file=sys.stderr)
+            continue
         hand = load_task(name)
         env = hand.env_name
         t0 = time.perf_counter()
@@ -136,7 +189,7 @@ def main() -> int:
         n_pass += vi.passed
         n_all_ge += all_ge
         g, hg = spec.goal, hand.goal
-        goal_txt = f"{g.object} {g.axes} ≤ {g.within:g} (hand: {hg.axes} ≤ {hg.within:g})"
+        goal_txt = f"{goal_text(g, g.object)} (hand: {goal_text(hg)})"
         note = "" if exact else why(inf, hand)
         if not good:
             note = (note + "; " if note else "") + "held out: " + "; ".join(vi.failures())
@@ -149,7 +202,7 @@ def main() -> int:
         )
         print(f"{name}: {verdict}", file=sys.stderr)
     total = time.perf_counter() - t_start
-    n = len(tasks)
+    n = len(tasks) - n_others
     print("# `clipmotion infer-spec` against the hand-written specs\n")
     print(
         f"Command: `nice -n 15 .venv/bin/python results/specs/infer.py --expert {args.expert} --random {args.random}"
@@ -168,8 +221,24 @@ def main() -> int:
     print("| task | hand-written | inferred | inferred goal | hand-written figures | inferred figures | s | verdict |")
     print("|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
+    if others:
+        print(f"\n## The {n_others} tasks without a hand-written spec\n")
+        print(
+            f"Inferred and scored the same way; no hand-written spec for these passes validation "
+            f"(`table.md` says why). **{n_others_pass} of {n_others} inferred specs pass every criterion on the "
+            f"held-out episodes.**\n"
+        )
+        print("| env | inferred | inferred goal | inferred figures | s | verdict |")
+        print("|---|---|---|---|---|---|")
+        print("\n".join(others))
     print("\n## Not exact or worse\n")
     print("\n".join(f"* {f}" for f in fails) or "none")
+    if others:
+        print(
+            f"\n**Of all {n + n_others} tasks: {n_good + n_others_pass} inferred specs match or beat the hand-written "
+            f"one** ({n_good} as good or better than a shipped spec, {n_others_pass} pass every criterion where no "
+            f"shipped spec does).\n"
+        )
     return 0
 
 

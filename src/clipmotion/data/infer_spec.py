@@ -68,7 +68,7 @@ GOAL = (36, 39)
 TCP_OFFSET = (0.0, 0.0, -0.045)
 """Hand -> finger midpoint (Metaworld's ``tcp_center``)."""
 AXES = ("xyz", "xy", "xz", "yz", "x", "y", "z")
-NEAR_VARIANTS = (0.05, 0.1, 0.25)
+NEAR_VARIANTS = (0.05, 0.03, 0.1, 0.25)
 TRANSPORT_VARIANTS: tuple[dict[str, float], ...] = ({}, {"cos_min": 0.0}, {"cos_min": -0.5, "min_disp": 0.0005})
 RANDOM_SEED_OFFSET = 10_000
 """Random episodes of an inference from ``seed`` have seeds ``seed + 10000, ...``."""
@@ -100,12 +100,46 @@ class GoalFit:
     recall: float
     margin: float
     """Width of the interval of thresholds with this agreement, relative to ``within``."""
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    above: float | None = None
+    """A one-sided goal ``d[axes] > above`` (``within`` unused) in place of a radius."""
+    goal_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """The goal's own ``offset`` (what :attr:`offset` is to the fingers, the tcp, is fixed)."""
+
+    @property
+    def extras(self) -> int:
+        """How many of the format's goal options beyond a radius on some axes it uses."""
+        return int(any(self.goal_offset)) + int(tuple(self.scale) != (1.0, 1.0, 1.0)) + int(self.above is not None)
+
+    @property
+    def score(self) -> float:
+        """Agreement less :data:`EXTRA_COST` per extra option: a scaled, offset or one-sided
+        goal must earn its place against the plain radius."""
+        return self.agreement - EXTRA_COST * self.extras
+
+    def describe(self) -> str:
+        parts = [self.object, self.axes]
+        parts.append(f"> {self.above:g}" if self.above is not None else f"<= {self.within:g}")
+        if tuple(self.scale) != (1.0, 1.0, 1.0):
+            parts.append(f"scale {list(self.scale)}")
+        if any(self.goal_offset):
+            parts.append(f"offset {list(self.goal_offset)}")
+        return " ".join(parts)
 
     def table(self) -> dict[str, Any]:
-        t: dict[str, Any] = {"object": self.object, "target": "goal", "within": self.within, "axes": self.axes}
-        if any(self.offset):
-            t["offset"] = list(self.offset)
-        t["text"] = f"the {_TEXT[self.object]} is at the goal" + ("" if self.axes == "xyz" else f" along {self.axes}")
+        t: dict[str, Any] = {"object": self.object, "target": "goal"}
+        if self.above is not None:
+            t["above"] = self.above
+        else:
+            t["within"] = self.within
+        t["axes"] = self.axes
+        offset = np.add(self.offset, self.goal_offset)
+        if any(offset):
+            t["offset"] = [float(round(x, 4)) + 0.0 for x in offset]
+        if tuple(self.scale) != (1.0, 1.0, 1.0):
+            t["scale"] = list(self.scale)
+        where = "above the goal" if self.above is not None else "at the goal"
+        t["text"] = f"the {_TEXT[self.object]} is {where}" + ("" if self.axes == "xyz" else f" along {self.axes}")
         return t
 
 
@@ -150,7 +184,9 @@ class Candidate:
             f"{' → '.join(self.motions)}"
             + (f" [near={near:g}]" if near else "")
             + (f" [{offsets}]" if offsets else "")
-            + f"; goal {gd['object']} {gd['axes']} <= {gd['within']:g}"
+            + f"; goal {gd['object']} {gd['axes']} "
+            + (f"> {gd['above']:g}" if "above" in gd else f"<= {gd['within']:g}")
+            + (f" scale {gd['scale']}" if "scale" in gd else "")
             + f": in order {v.in_order:.0%}, goal agreement {g.agreement:.1%}, precision {g.precision:.1%}, "
             f"recall {g.recall:.1%}, random unwanted {v.random_unwanted:.0%}, contrast {self.contrast:.2f}"
             + ("" if v.passed else f" (fails: {'; '.join(v.failures())})")
@@ -278,9 +314,12 @@ def grip_offsets(demos: Demonstrations, start: int) -> list[tuple[float, float, 
 
     The median over the successful expert episodes of ``tcp - object`` at the step where
     the expert first closes its gripper, and at the step where the object first starts to
-    move; ``(0, 0, 0)`` too. Rounded to 5 mm; near-duplicates (within 1 cm) dropped.
+    move; the median over every step before success where the object moves (more than
+    1 mm: where a pushing hand sits on it); at the first success (where the hand ends up);
+    ``(0, 0, 0)`` too. Rounded to 5 mm;
+    near-duplicates (within 1 cm) dropped.
     """
-    at_close, at_move = [], []
+    at_close, at_move, moving, at_success = [], [], [], []
     for e in demos.expert:
         if not e.success.any():
             continue
@@ -295,8 +334,15 @@ def grip_offsets(demos: Demonstrations, start: int) -> list[tuple[float, float, 
         moved = moved[moved > 3]
         if moved.size:
             at_move.append(tcp[moved[0]] - obj[moved[0]])
+        first = int(np.argmax(e.success))
+        step = np.linalg.norm(e.next_obs[:first, start : start + 3] - obj[:first], axis=1)
+        pushing = np.flatnonzero(step > 0.001)
+        if pushing.size:
+            moving.append(tcp[pushing] - obj[pushing])
+        at_success.append(tcp[first] - obj[first])
     out: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)]
-    for group in (at_move, at_close):
+    groups = [at_move, at_close, [np.median(np.concatenate(moving), axis=0)] if moving else [], at_success]
+    for group in groups:
         if group:
             c = _round(np.median(np.array(group), axis=0))
             if all(np.linalg.norm(np.subtract(c, o)) > 0.01 for o in out):
@@ -353,8 +399,93 @@ def fit_threshold(d: np.ndarray, y: np.ndarray) -> tuple[float, float, float, fl
     return within, agreement, precision, recall, (hi - lo) / max(within, 1e-6)
 
 
+SCALES: tuple[tuple[float, float, float], ...] = (
+    (1.0, 1.0, 2.0), (1.0, 2.0, 1.0), (2.0, 1.0, 1.0),
+    (1.0, 2.0, 2.0), (2.0, 1.0, 2.0), (2.0, 2.0, 1.0),
+    (1.0, 1.0, 3.0), (1.0, 3.0, 1.0), (3.0, 1.0, 1.0),
+)  # fmt: skip
+"""Per-axis weights tried on the full distance (Metaworld's basketball weighs z by 2,
+peg-insert-side y and z by 2, soccer x by 3)."""
+EXTRA_COST = 0.0025
+"""Agreement a goal option beyond a plain radius (offset, scale, one-sided) must add."""
+MIN_GOAL_OFFSET = 0.02
+"""A goal offset is proposed only when the object's median offset from the goal over the
+success steps is at least this far from zero (metres) on some axis."""
+
+
+OFFSET_REACH = 1.5
+"""How far past the success steps' median offset :func:`goal_offsets` looks, as a factor."""
+
+
+def fit_above(d: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float, float]:
+    """``(above, agreement, precision, recall, margin)`` of the best one-sided ``d > above``.
+
+    Cuts are taken between sorted values, and a round value (1 cm, else 5 mm, in
+    ``[-0.3, 0.3]``, 0 included) when it agrees within :data:`ROUND_TOLERANCE` of the best.
+    """
+    order = np.argsort(d, kind="stable")
+    ds, ys = d[order], y[order]
+    n, pos = len(ys), int(ys.sum())
+    below_neg = np.cumsum(~ys)  # cut after index k: the first k + 1 are "not goal"
+    above_pos = pos - np.cumsum(ys)
+    agree = (below_neg + above_pos) / n
+    agree = np.where(np.append(ds[1:] > ds[:-1], True), agree, -1)
+    k = int(np.argmax(agree))
+    lo, hi = float(ds[k]), float(ds[k + 1]) if k + 1 < n else float(ds[k]) + 0.01
+    above = round((lo + hi) / 2, 4)
+    best = float(agree[k])
+    for step in GRID:
+        grid = np.arange(-int(0.3 / step), int(0.3 / step) + 1) * step
+        scores = np.array([((d > g) == y).mean() for g in grid])
+        j = int(np.argmax(scores))
+        if scores[j] >= best - ROUND_TOLERANCE:
+            above = round(float(grid[j]), 4) + 0.0
+            break
+    goal = d > above
+    both = int((goal & y).sum())
+    precision = both / goal.sum() if goal.any() else 1.0
+    recall = both / y.sum() if y.any() else 1.0
+    return above, float((goal == y).mean()), float(precision), float(recall), (hi - lo) / max(abs(above), 0.01)
+
+
+def goal_offsets(demos: Demonstrations, start: int, offset: tuple[float, float, float]) -> list[tuple[float, ...]]:
+    """Goal offsets to try for the object at ``obs[start:start+3]`` (plus ``offset``).
+
+    ``m``, the median of ``object + offset - goal`` over the success steps of the
+    successful expert episodes, says where the success region lies from the observed goal
+    point (basketball-v3's is 5 cm above its goal). Proposed: zero; ``-m`` rounded to 1 cm;
+    and, on each axis where ``|m| >= MIN_GOAL_OFFSET``, offsets on that axis alone in 1 cm
+    steps up to :data:`OFFSET_REACH` times ``|m|`` (successes cluster where the object
+    enters the region, so its centre can lie short of ``m`` or past it).
+    """
+    at = [e.next_obs[e.success.astype(bool)] for e in demos.expert if e.success.any()]
+    out: list[tuple[float, ...]] = [(0.0, 0.0, 0.0)]
+    if not at:
+        return out
+    rows = np.concatenate(at)
+    median = np.median(rows[:, start : start + 3] + np.asarray(offset) - rows[:, GOAL[0] : GOAL[1]], axis=0)
+    if np.abs(median).max() < MIN_GOAL_OFFSET:
+        return out
+    out.append(_round(-median, 0.01))
+    for axis in range(3):
+        steps = int(np.ceil(OFFSET_REACH * abs(median[axis]) / 0.01))
+        if abs(median[axis]) < MIN_GOAL_OFFSET:
+            continue
+        for k in range(1, steps + 1):
+            v = [0.0, 0.0, 0.0]
+            v[axis] = round(float(-np.sign(median[axis])) * k * 0.01, 4) + 0.0
+            out.append(tuple(v))
+    return list(dict.fromkeys(out))
+
+
 def fit_goals(demos: Demonstrations, slots: dict[str, tuple[int, int]]) -> list[GoalFit]:
-    """Every goal object and set of axes with its fitted ``within``, best first."""
+    """Every goal predicate tried, with its fitted threshold, best first.
+
+    For each goal object: a radius on each set of axes, on the full distance weighted by
+    each of :data:`SCALES`, with each goal offset of :func:`goal_offsets`,
+    and a one-sided ``above`` on each single axis. Ranked by agreement with Metaworld's
+    success less :data:`EXTRA_COST` per option beyond a plain radius.
+    """
     y = _success(demos)
     nxt = np.concatenate([e.next_obs for e in demos.expert + demos.random])
     goal = nxt[:, GOAL[0] : GOAL[1]]
@@ -362,17 +493,27 @@ def fit_goals(demos: Demonstrations, slots: dict[str, tuple[int, int]]) -> list[
     objects["fingers"] = (HAND, TCP_OFFSET)
     fits = []
     for name, ((start, _), offset) in objects.items():
-        diff = nxt[:, start : start + 3] + np.asarray(offset) - goal
-        for axes in AXES:
-            d = np.linalg.norm(diff[:, ["xyz".index(a) for a in axes]], axis=1)
-            within, agreement, precision, recall, margin = fit_threshold(d, y)
-            fits.append(GoalFit(name, axes, within, offset, agreement, precision, recall, margin))
+        plain = nxt[:, start : start + 3] + np.asarray(offset) - goal
+        for goal_offset in goal_offsets(demos, start, offset):
+            diff = plain + np.asarray(goal_offset)
+            shapes = [(axes, (1.0, 1.0, 1.0)) for axes in AXES] + [("xyz", k) for k in SCALES]
+            for axes, scale in shapes:
+                d = np.linalg.norm((diff * np.asarray(scale))[:, ["xyz".index(a) for a in axes]], axis=1)
+                within, agreement, precision, recall, margin = fit_threshold(d, y)
+                fits.append(
+                    GoalFit(name, axes, within, offset, agreement, precision, recall, margin, scale, None, goal_offset)
+                )
+        if name == "fingers":
+            continue  # a reaching task's goal is a radius
+        for axis in "xyz":
+            above, agreement, precision, recall, margin = fit_above(plain[:, "xyz".index(axis)], y)
+            fits.append(GoalFit(name, axis, 0.0, offset, agreement, precision, recall, margin, above=above))
     moving = {name for name, (start, _) in slots.items() if name != "goal" and _moves(demos, start)}
 
     def key(g: GoalFit) -> tuple:
         # on equal agreement an object the expert moves beats the fingers (which are at a
         # pressed button too) and a still object
-        return (-round(g.agreement, 4), -round(min(g.precision, g.recall), 3), g.object not in moving, -g.margin)
+        return (-round(g.score, 4), -round(min(g.precision, g.recall), 3), g.object not in moving, -g.margin)
 
     fits.sort(key=key)
     return fits
@@ -482,9 +623,13 @@ def prior_rank(seq: Sequence[tuple[str, str, str | None]]) -> int:
 
 def rank_key(v: SpecValidation, contrast: float, seq: Sequence[tuple[str, str, str | None]]) -> tuple:
     """Larger is better: passes every criterion, motion criteria met, the prior order of
-    the motion kinds (:data:`PRIOR`), goal agreement, then contrast and in-order coverage."""
+    the motion kinds (:data:`PRIOR`), goal agreement, then contrast and in-order coverage;
+    among candidates that miss the motion criteria, in-order coverage comes before the
+    prior order."""
     motion_ok = v.in_order >= MIN_IN_ORDER and v.random_unwanted > MIN_RANDOM_UNWANTED
     g = v.goal
+    if not motion_ok:  # nothing to break a tie between: the closest to meeting them first
+        return (v.passed, motion_ok, round(v.in_order, 3), -prior_rank(seq), round(g.agreement, 4), round(contrast, 3))
     return (v.passed, motion_ok, -prior_rank(seq), round(g.agreement, 4), round(contrast, 3), round(v.in_order, 3))
 
 
@@ -543,7 +688,7 @@ def infer_spec(
                     c.key = rank_key(v, c.contrast, seq)
                     candidates.append(c)
         if progress:
-            progress(f"goal {goal.object} {goal.axes} <= {goal.within:g}: {len(candidates)} candidates scored")
+            progress(f"goal {goal.describe()}: {len(candidates)} candidates scored")
     candidates.sort(key=lambda c: c.key, reverse=True)
     return Inference(env, demos, goals, candidates, time.perf_counter() - t0)
 
@@ -601,7 +746,7 @@ def spec_toml(inference: Inference, runners_up: int = 5) -> str:
         f"random {best.random_motion_share:.0%} (contrast {best.contrast:.2f}).",
         "# Validation: " + ("passes every criterion" if v.passed else "FAILS: " + "; ".join(v.failures())),
         "# Goal predicates (best first): "
-        + "; ".join(f"{f.object} {f.axes} <= {f.within:g} ({f.agreement:.1%})" for f in inference.goals[:4]),
+        + "; ".join(f"{f.describe()} ({f.agreement:.1%})" for f in inference.goals[:4]),
         "# Runners-up:",
         *(f"#   {i}. {c.summary()}" for i, c in enumerate(inference.distinct()[1 : 1 + runners_up], start=2)),
         "",
