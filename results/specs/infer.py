@@ -12,7 +12,7 @@ For each shipped spec's env: infer a spec from E expert and R random episodes (s
 * where it is not exact, the reason: the hand-written sequence's best candidate on the
   fitting episodes, and why it lost (a tie broken by the prior order, or its failures).
 
-    nice -n 15 .venv/bin/python results/specs/infer.py --expert 4 --random 2 > results/specs/infer.md
+    nice -n 15 .venv/bin/python results/specs/infer.py --cap 300 > results/specs/infer.md
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import argparse
 import signal
 import sys
 import time
+from pathlib import Path
 
 from clipmotion.data.infer_spec import PRIOR, demonstrations, infer_spec, prior_rank
 from clipmotion.data.validation import EXPERT_SEED, RANDOM_SEED, SpecValidation, episode_steps_for, rollouts, score
@@ -73,13 +74,17 @@ def why(inf, hand: TaskSpec) -> str:
             if v.passed:
                 return (
                     f"the hand-written sequence also passes on the fitting episodes (rank {rank}); the prior "
-                    f"order prefers {'/'.join(k or '-' for k in PRIOR[prior_rank(_seq(inf.best))])}"
+                    f"order prefers {_prior_words(_seq(inf.best))}"
                 )
             return f"the hand-written sequence's best variant (rank {rank}) fails: {'; '.join(v.failures())}"
     kinds = [m.kind for m in hand.motions]
     if len(kinds) > 1 and kinds[0] == "reach" and hand.motions[0].object != hand.goal.object:
         return "the hand-written sequence is outside the grammar (reach of another entity than the goal object)"
     return "the hand-written sequence is not among the candidates (goal object or grammar)"
+
+
+def _prior_words(seq) -> str:
+    return "/".join(k or "-" for k in PRIOR[prior_rank(seq)])
 
 
 def _seq(c):
@@ -90,12 +95,22 @@ class Timeout(Exception):
     pass
 
 
+PROPOSED = "Proposed by `clipmotion infer-spec"
+"""The mark of a shipped spec that infer-spec proposed (names and texts by hand): not a
+hand-written spec to measure the inference against."""
+
+
+def hand_written() -> list[str]:
+    """The shipped specs written by hand (not proposed by infer-spec)."""
+    return [name for name in known_tasks() if PROPOSED not in Path(load_task(name).source).read_text()[:400]]
+
+
 def unshipped_envs() -> list[str]:
-    """The Metaworld v3 envs with a scripted expert that no shipped spec names."""
+    """The Metaworld v3 envs with a scripted expert that no hand-written spec names."""
     import metaworld
     from metaworld.policies import ENV_POLICY_MAP
 
-    named = {load_task(name).env_name for name in known_tasks()}
+    named = {load_task(name).env_name for name in hand_written()}
     return sorted(set(metaworld.ALL_V3_ENVIRONMENTS) & set(ENV_POLICY_MAP) - named)
 
 
@@ -117,6 +132,8 @@ def infer_unshipped(env: str, args) -> tuple[str, bool]:
     finally:
         signal.alarm(0)
     verdict = "passes every criterion" if v.passed else "fails: " + "; ".join(v.failures())
+    if env in known_tasks():
+        verdict += "; shipped (names and texts by hand)"
     row = (
         f"| {env} | {' → '.join(spec.motion_names)} | {goal_text(spec.goal, spec.goal.object)} | {figures(v)} | "
         f"{time.perf_counter() - t0:.0f} | {verdict} |"
@@ -126,8 +143,8 @@ def infer_unshipped(env: str, args) -> tuple[str, bool]:
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--expert", type=int, default=4)
-    ap.add_argument("--random", type=int, default=2)
+    ap.add_argument("--expert", type=int, default=8)
+    ap.add_argument("--random", type=int, default=3)
     ap.add_argument("--cap", type=int, default=120, help="seconds per task")
     ap.add_argument("--tasks", nargs="*", default=None)
     args = ap.parse_args()
@@ -139,7 +156,7 @@ def main() -> int:
     rows, n_exact, n_good, n_pass, n_all_ge, done = [], 0, 0, 0, 0, 0
     fails = []
     t_start = time.perf_counter()
-    shipped = known_tasks()
+    shipped = hand_written()
     tasks = args.tasks or shipped + unshipped_envs()
     others, n_others, n_others_pass = [], 0, 0
     for name in tasks:
@@ -224,9 +241,10 @@ def main() -> int:
     if others:
         print(f"\n## The {n_others} tasks without a hand-written spec\n")
         print(
-            f"Inferred and scored the same way; no hand-written spec for these passes validation "
-            f"(`table.md` says why). **{n_others_pass} of {n_others} inferred specs pass every criterion on the "
-            f"held-out episodes.**\n"
+            f"Inferred and scored the same way; no hand-written spec for these passed validation. "
+            f"**{n_others_pass} of {n_others} inferred specs pass every criterion on the held-out episodes.** "
+            f"Those shipped in `tasks/specs/` keep the inferred motions and thresholds (the goal as Metaworld's "
+            f"source states it where that agrees as well); `table.md` says why the others are not shipped.\n"
         )
         print("| env | inferred | inferred goal | inferred figures | s | verdict |")
         print("|---|---|---|---|---|---|")

@@ -21,38 +21,20 @@ from clipmotion.tasks import known_tasks, load_task
 NO_SPEC = {
     "assembly-v3": (
         "success needs two conditions at once, |(peg - nut center)[xy]| < 0.02 and nut center below the peg top, "
-        "of the nut's centre, a point the observation lacks (it gives RoundNut-8 on the rim): "
-        "one goal predicate cannot state both"
+        "of the nut's centre, a point the observation lacks (it gives RoundNut-8 on the rim): one goal predicate "
+        "cannot state both. `infer-spec` proposes |nut + [-0.14, 0, 0.05] - goal| <= 0.05, which agrees on 100% "
+        "of the held-out steps (`infer.md`), but it is a proxy of the test: the centre's offset from the observed "
+        "point turns with the wrench, and a 5 cm sphere is not a 2 cm alignment, so it is not shipped"
     ),
-    "box-close-v3": (
-        "reach → grasp → move tried: 0% in order; the expert half-closes its gripper from the first step and closes "
-        "the rest while still up to 13 cm above the lid's handle, so the vocabulary's grasp (closing while at the "
-        "object) never happens; with grasp near = 0.15 the first steps read as grasp"
-    ),
-    "door-lock-v3": "the expert pushes the lock twice in half its episodes (push → reach → push): in order on 50%",
     "door-open-v3": (
         "reach → push → goal tried (the hand pushes the handle from its +x side, aiming 5 cm past it): 75% in "
-        "order on 8 episodes, the expert touches the handle on its way down and approaches it again"
-    ),
-    "hammer-v3": "success is the nail's joint (NailSlideJoint > 0.09), which the observation does not hold",
-    "handle-pull-v3": (
-        "reach → grasp → move → goal tried (grip offset [0, -0.04, 0], reach near = 0.08, the goal on z only, "
-        "<= 0.05: 100% agreement): 88% in order on 8 episodes, 94% on 16, 75% on the test's 4; after closing, "
-        "the expert's hand drifts off the handle (its policy returns a scalar z target) and approaches it again"
-    ),
-    "lever-pull-v3": (
-        "reach → push → goal tried (grip offset under the lever, push near = 0.08; the goal as the chord of "
-        "the goal angle's pi/24, 2.6 cm, agrees 99.9%): 75% in order, the hand loses the lever mid-lift and "
-        "approaches it again"
-    ),
-    "soccer-v3": (
-        "reach → push → goal tried (push from 3 cm behind, goal scale = [3, 1, 1] as its success test): 0% in "
-        "order, the expert re-aims from changing sides (-y, ±x) and half its pushes read as reach; the goal "
-        "label recalls only 73% of Metaworld's success steps, not yet understood"
+        "order on 8 episodes, the expert touches the handle on its way down and approaches it again; "
+        "`infer-spec`'s best is 38% in order"
     ),
     "stick-pull-v3": (
         "success also needs the stick inserted in the thermos handle (the stick's end, a point the observation "
-        "lacks): the distance alone gives 77% goal precision, and reach → grasp → move → pull is 0% in order"
+        "lacks): the distance alone gives 77% goal precision, and reach → grasp → move → pull is 0% in order; "
+        "`infer-spec`'s best has 67% goal precision"
     ),
 }
 

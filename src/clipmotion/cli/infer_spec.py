@@ -15,8 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="propose a task spec (TOML) for a Metaworld v3 env from scripted-expert rollouts",
     )
     p.add_argument("--task", required=True, metavar="ENV", help="a Metaworld v3 env name, e.g. drawer-open-v3")
-    p.add_argument("--episodes", type=int, default=4, help="scripted-expert episodes (default: %(default)s)")
-    p.add_argument("--random-episodes", type=int, default=2, help="random-action episodes (default: %(default)s)")
+    p.add_argument("--episodes", type=int, default=8, help="scripted-expert episodes (default: %(default)s)")
+    p.add_argument("--random-episodes", type=int, default=3, help="random-action episodes (default: %(default)s)")
     p.add_argument(
         "--seed",
         type=int,

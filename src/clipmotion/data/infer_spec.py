@@ -14,15 +14,19 @@ module searches the spec format instead (``clipmotion infer-spec``):
    a reaching task), each set of axes and each ``within``, its agreement with
    Metaworld's ``info["success"]`` on every step (:func:`fit_goals`). ``within`` is
    fitted: the distances are sorted and the threshold that maximises agreement is chosen,
-   as a round number inside the interval of thresholds with that agreement. The goal label
-   does not depend on the motions (label ``n`` whenever the goal holds), so the goal is
-   chosen first.
+   as a round number inside the interval of thresholds with that agreement. Also tried:
+   per-axis weights (``scale``, :data:`SCALES`), an ``offset`` where the success region
+   lies off the observed goal point (:func:`goal_offsets`), and a one-sided ``above`` per
+   axis (:func:`fit_above`); each such option must add :data:`EXTRA_COST` agreement over
+   the plain radius. The goal label does not depend on the motions (label ``n`` whenever
+   the goal holds), so the goal is chosen first.
 4. **motion sequences** from a small grammar over the vocabulary (:func:`sequences`):
    ``reach x``, then optionally ``grasp x`` or ``hook x``, then optionally ``move x to
    goal`` (after a grasp), ``push``, ``pull`` or ``slide x to goal``; for a reaching task
    ``reach goal``. Each is tried with grip offsets estimated from the demonstrations (the
-   median gripper-minus-object offset where the expert closes its gripper, and where the
-   object starts to move, or none) and a few threshold variants (``near``; a looser
+   median gripper-minus-object offset where the expert closes its gripper, where the
+   object starts to move, while it moves and at success, or none) and a few threshold
+   variants (``near``; a looser
    ``cos_min``/``min_disp`` on the transport motion, as several hand-written specs use).
 5. **ranking** (:func:`rank_key`): candidates that meet the validation criteria first
    (:meth:`SpecValidation.failures`), then a prior order of plausible sequences
@@ -256,8 +260,8 @@ def _skeleton(env: str) -> TaskSpec:
 
 def demonstrations(
     env: str,
-    episodes: int = 4,
-    random_episodes: int = 2,
+    episodes: int = 8,
+    random_episodes: int = 3,
     seed: int = 0,
     episode_steps: int | None = None,
 ) -> Demonstrations:
@@ -635,8 +639,8 @@ def rank_key(v: SpecValidation, contrast: float, seq: Sequence[tuple[str, str, s
 
 def infer_spec(
     env: str,
-    episodes: int = 4,
-    random_episodes: int = 2,
+    episodes: int = 8,
+    random_episodes: int = 3,
     seed: int = 0,
     episode_steps: int | None = None,
     demos: Demonstrations | None = None,
