@@ -6,12 +6,15 @@ import pytest
 from clipmotion.cli import main
 from clipmotion.data.infer_spec import (
     GOAL,
+    HAND,
     OBJECT1,
+    TCP_OFFSET,
     Demonstrations,
     doc_toml,
     fit_above,
     fit_goals,
     fit_threshold,
+    grip_offsets,
     infer_spec,
     prior_rank,
     rank_key,
@@ -182,3 +185,34 @@ def test_among_failing_candidates_in_order_coverage_beats_the_prior_order():
     assert failing_close > failing_prior
     passing = [rank_key(_validation(1.0), 0.1, seq) for seq in (grasp_move, push)]
     assert passing[0] > passing[1] > failing_close  # where both pass, the prior decides
+
+
+def test_grip_offsets_include_where_the_hand_sits_while_the_object_moves():
+    # a pushing expert that touches the object 2 cm high first, then pushes it along +y from
+    # 4 cm behind and 6 cm below its point without closing, and lifts off as it slides the
+    # last bit: only the steps where the object moves tell the pushing offset
+    steps, contact = 70, np.array([0.0, -0.04, -0.06])
+    episodes = []
+    for k in range(4):
+        start_obj = np.array([0.01 * k, 0.6, 0.1])
+        obs = np.zeros((steps + 1, 39))
+        obs[:, 3] = 1.0  # open throughout
+        for t in range(steps + 1):
+            obj = start_obj + [0, 0.004 * min(max(0, t - 20), 40), 0]
+            if t < 20:
+                offset = contact + [0, 0, 0.02 + 0.01 * (20 - t)]
+            elif t < 25:
+                offset = contact + [0, 0, 0.02]
+            elif t < 50:
+                offset = contact
+            else:
+                offset = contact + [0, 0, 0.03 * (t - 49)]
+            obs[t, OBJECT1[0] : OBJECT1[1]] = obj
+            obs[t, HAND[0] : HAND[1]] = obj + offset - np.asarray(TCP_OFFSET)
+        obs[:, GOAL[0] : GOAL[1]] = start_obj + [0, 0.16, 0]
+        success = np.linalg.norm(obs[1:, 4:7] - obs[1:, 36:39], axis=1) <= 0.005
+        episodes.append(Episode(obs, np.zeros((steps, 4), np.float32), np.zeros(steps), success, "expert"))
+    assert all(e.success.any() for e in episodes)
+    offsets = grip_offsets(Demonstrations("synthetic-v3", episodes, [], steps, 0), OBJECT1[0])
+    assert offsets[0] == (0.0, 0.0, 0.0)
+    assert any(np.allclose(o, contact, atol=0.005) for o in offsets), offsets

@@ -319,8 +319,8 @@ def grip_offsets(demos: Demonstrations, start: int) -> list[tuple[float, float, 
     The median over the successful expert episodes of ``tcp - object`` at the step where
     the expert first closes its gripper, and at the step where the object first starts to
     move; the median over every step before success where the object moves (more than
-    1 mm: where a pushing hand sits on it); at the first success (where the hand ends up);
-    ``(0, 0, 0)`` too. Rounded to 5 mm;
+    1 mm: where a pushing hand sits on it); at the state from which the first successful
+    step is taken (where the hand ends up); ``(0, 0, 0)`` too. Rounded to 5 mm;
     near-duplicates (within 1 cm) dropped.
     """
     at_close, at_move, moving, at_success = [], [], [], []
