@@ -225,3 +225,20 @@ def test_cli_errors_are_one_line_with_status_2(
     assert cli_main([a.format(tmp=tmp_path) for a in argv]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_resized_buffer_holds_the_same_transitions_oldest_first() -> None:
+    task = load_task(TASK)
+    buf = ReplayBuffer(100, task.obs_dim, 4)
+    fill(buf, 80, make_reward("default", task), seed=0)
+    fill(buf, 50, make_reward("default", task), seed=1)  # wrapped: pos 30
+    order = np.r_[np.arange(30, 100), np.arange(30)]  # oldest first
+    grown = buf.resized(250)
+    assert (grown.capacity, len(grown), grown.pos) == (250, 100, 100)
+    for c in ("obs", "action", "next_obs", "env_reward", "reward", "terminated", "truncated"):
+        np.testing.assert_array_equal(getattr(grown, c)[:100], getattr(buf, c)[order])
+    fill(grown, 150, make_reward("default", task), seed=2)  # fills the new room, overwrites nothing
+    np.testing.assert_array_equal(grown.obs[:100], buf.obs[order])
+    assert (len(grown), grown.pos) == (250, 0)
+    with pytest.raises(ValueError, match="cannot shrink"):
+        buf.resized(50)

@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from clipmotion.experiments.run_dir import RunDir
@@ -65,3 +66,22 @@ def test_resume_after_sigkill_has_each_evaluation_exactly_once(tmp_path: Path) -
     for mine, theirs in zip(rows_without_time(got), rows_without_time(expected), strict=True):
         for k, v in theirs.items():  # the CSV holds text; the resumed run repeats the uninterrupted one
             assert mine[k] == ("" if v is None else str(v)), (k, mine, theirs)
+
+
+def test_an_extended_run_keeps_every_sample_like_an_uninterrupted_one(tmp_path: Path) -> None:
+    # buffer_size 0 keeps every sample: a run extended from 300 to 400 samples must not
+    # drop its oldest 100 to a 300-transition ring, and then equals a 400-sample run
+    short = Trainer.create(tiny_config(steps=300), tmp_path / "short")
+    short.train()
+    short.close()
+    extended = Trainer.resume(tmp_path / "short", steps=400)
+    assert extended.buffer.capacity == 400 and len(extended.buffer) == 300
+    extended_rows = extended.train()
+    extended.close()
+    whole = Trainer.create(tiny_config(steps=400), tmp_path / "whole")
+    whole_rows = whole.train()
+    whole.close()
+    assert len(extended.buffer) == len(whole.buffer) == 400
+    for column in ("obs", "action", "reward", "next_obs"):
+        np.testing.assert_array_equal(getattr(extended.buffer, column), getattr(whole.buffer, column))
+    assert rows_without_time(extended_rows) == rows_without_time(whole_rows)

@@ -3,8 +3,9 @@
 # 300K): the trial's folder is copied (config, metrics, its last checkpoint) into
 # results/progress-300k/runs/… and resumed there by `clipmotion grid --steps STEPS`, with the
 # same --train as the 100K grid (so exploration std still decays over the first 100K
-# samples, as it did in the trial being extended). Each trial's config.json + metrics.csv is
-# committed as soon as it finishes.
+# samples, as it did in the trial being extended) and the replay window of those trials
+# (buffer_size 100000: the newest 100K transitions). Each trial's config.json + metrics.csv
+# is committed as soon as it finishes.
 # Usage: results/progress-300k/run.sh "task1 task2" "reward1 reward2" ["0 1 2"] [STEPS]
 set -u
 TASKS=$1; REWARDS=$2; SEEDS=${3:-0}; STEPS=${4:-300000}
@@ -13,6 +14,7 @@ SRC=results/progress-100k/n3
 OUT=results/progress-300k
 T='{"updates_per_episode": 25, "warmup_samples": 5000, "eval_episodes": 10, "agent": {"hidden_dim": 128, "std_decay_samples": 100000, "n_step": 3}}'
 CM=${CLIPMOTION:-$ROOT/.venv/bin/clipmotion}
+PY=${PYTHON:-$ROOT/.venv/bin/python}
 for seed in $SEEDS; do
   for reward in $REWARDS; do
     for task in $TASKS; do
@@ -22,7 +24,11 @@ for seed in $SEEDS; do
       if [ ! -e "$to" ]; then
         latest=$(cat "$from/checkpoints/latest")
         mkdir -p "$to/checkpoints"
-        cp "$from/config.json" "$from/metrics.csv" "$to/"
+        cp "$from/metrics.csv" "$to/"
+        # the replay window these trials ran with: the 100K trials' ring of 100K transitions
+        # (before 2026-12-15 an extended run kept its old capacity; now buffer_size 0 grows it)
+        "$PY" -c 'import json, sys; c = json.load(open(sys.argv[1])); c["buffer_size"] = 100000; json.dump(c, open(sys.argv[2], "w"), indent=1)' \
+          "$from/config.json" "$to/config.json"
         cp -r "$from/checkpoints/$latest" "$to/checkpoints/"
         cp "$from/checkpoints/latest" "$to/checkpoints/"
       fi

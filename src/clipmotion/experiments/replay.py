@@ -145,6 +145,19 @@ class ReplayBuffer:
             discount=None if n_step == 1 else torch.from_numpy((discount**steps).astype(np.float32)).to(device),
         )
 
+    def resized(self, capacity: int) -> ReplayBuffer:
+        """The same transitions in a buffer of a larger ``capacity``, oldest first (a wrapped
+        ring is unrolled), so that nothing is overwritten until the new capacity is full."""
+        if capacity < self.size:
+            raise ValueError(f"cannot shrink a replay buffer holding {self.size} transitions to {capacity}")
+        out = ReplayBuffer(capacity, self.obs_dim, self.action_dim, self.reward_name)
+        order = (self.pos - self.size + np.arange(self.size)) % self.capacity  # oldest first
+        for c in COLUMNS:
+            getattr(out, c)[: self.size] = getattr(self, c)[order]
+        out.size = self.size
+        out.pos = self.size % capacity
+        return out
+
     # ------------------------------------------------------------- persistence
     def save(self, path: str | Path) -> None:
         """Write the filled part as an uncompressed ``.npz`` (no pickled objects)."""

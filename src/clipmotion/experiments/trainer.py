@@ -351,6 +351,8 @@ class Trainer:
         self.agent.load_state_dict(agent_state)
         self.agent.set_rng_state(state["agent_noise"])
         self.buffer = loaded.buffer
+        if self.buffer.capacity < self.config.capacity:  # extended (buffer_size 0 keeps every sample)
+            self.buffer = self.buffer.resized(self.config.capacity)
         self.rng.bit_generator.state = state["rng"]
         self.sampler.set_state(state["workers"])
         self.samples, self.episodes, self.updates = state["samples"], state["episodes"], state["updates"]
