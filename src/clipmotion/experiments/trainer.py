@@ -34,9 +34,9 @@ from clipmotion.experiments.replay import ReplayBuffer
 from clipmotion.experiments.rewards import build_reward, observes_stage
 from clipmotion.experiments.run_dir import REPLAY, CheckpointError, RunDir, load_checkpoint, read_checkpoint_file
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
-from clipmotion.rewards import RewardModel, stage_dim
+from clipmotion.rewards import RewardModel, counterfactual_lanes, stage_dim
 from clipmotion.seeds import eval_seed, replay_rng
-from clipmotion.tasks import load_task
+from clipmotion.tasks import TaskSpec, load_task
 
 
 def _int(name: str, value: Any, minimum: int) -> None:
@@ -91,6 +91,11 @@ class TrainConfig:
     """``torch.set_num_threads`` of the learner and of each worker."""
     keep_replay: int = 1
     """Checkpoints that keep their replay buffer (older ones keep only networks and state)."""
+    counterfactual_stages: bool = False
+    """Store every episode once per stage of the reward machine (CRM: lane ``j`` reads each
+    stage ``k`` as ``max(j, k)``, :func:`~clipmotion.rewards.counterfactual_lanes`), for a
+    reward that tracks a stage (``motion-progress``). With ``buffer_size`` 0 the buffer
+    holds ``steps × (n + 1)`` transitions; updates per episode are unchanged."""
     agent: DDPGConfig = field(default_factory=DDPGConfig)
     """The agent's hyper-parameters."""
 
@@ -122,13 +127,11 @@ class TrainConfig:
         _int("ray_num_cpus", self.ray_num_cpus, 0)
         _int("torch_threads", self.torch_threads, 1)
         _int("keep_replay", self.keep_replay, 1)
+        if not isinstance(self.counterfactual_stages, bool):
+            raise ValueError(f"counterfactual_stages must be true or false, got {self.counterfactual_stages!r}")
         RenderConfig(self.render_size or RenderConfig.size, self.camera or RenderConfig.camera)  # validates both
         if not isinstance(self.agent, DDPGConfig):
             raise ValueError(f"agent must be a DDPGConfig, got {type(self.agent).__name__}")
-
-    @property
-    def capacity(self) -> int:
-        return self.buffer_size or self.steps
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -234,6 +237,18 @@ def _with_refresh_log(options: dict[str, Any], run: RunDir) -> dict[str, Any]:
     return options
 
 
+def _lanes(config: TrainConfig, model: RewardModel, task: TaskSpec) -> int:
+    """Copies of each episode the replay buffer stores: 1, or ``n + 1`` with counterfactual stages."""
+    if not config.counterfactual_stages:
+        return 1
+    if stage_dim(model) == 0:
+        raise ValueError(
+            f"counterfactual_stages needs a reward that tracks the task's stage (motion-progress), "
+            f"not {config.reward!r}"
+        )
+    return task.n + 1
+
+
 def _check_resumable_reward(config: TrainConfig, run: RunDir) -> None:
     """An image reward that fine-tunes itself during the run (on-policy refresh) cannot be
     resumed: its refreshed weights and pool are not in the checkpoints, and restarting from
@@ -280,8 +295,9 @@ class Trainer:
             track_stage=stage_dim(self.reward_model) > 0,
         )
         obs_dim, action_dim = self.task.obs_dim + stage_dim(self.reward_model), ACTION_DIM
+        self.lanes = _lanes(cfg, self.reward_model, self.task)
         self.agent = DDPGAgent(obs_dim, action_dim, cfg.agent, seed=cfg.seed)
-        self.buffer = ReplayBuffer(cfg.capacity, obs_dim, action_dim, reward_name=cfg.reward)
+        self.buffer = ReplayBuffer(self.capacity, obs_dim, action_dim, reward_name=cfg.reward)
         self.rng = replay_rng(cfg.seed)
         self.samples = self.episodes = self.updates = 0
         self.wall_s = 0.0
@@ -303,8 +319,10 @@ class Trainer:
     @classmethod
     def create(cls, config: TrainConfig, out: str | Path) -> Trainer:
         """A new run in ``out`` (which must not hold a run yet)."""
-        model = build_reward(config.reward, load_task(config.task), config.reward_options)  # fail before
-        if model.needs_frames:  # creating the folder
+        task = load_task(config.task)
+        model = build_reward(config.reward, task, config.reward_options)  # fail before
+        _lanes(config, model, task)  # creating the folder
+        if model.needs_frames:
             _render_for(model, config)
         run = RunDir.create(out, config.to_dict())
         return cls(config, run, reward_model=model)
@@ -351,8 +369,8 @@ class Trainer:
         self.agent.load_state_dict(agent_state)
         self.agent.set_rng_state(state["agent_noise"])
         self.buffer = loaded.buffer
-        if self.buffer.capacity < self.config.capacity:  # extended (buffer_size 0 keeps every sample)
-            self.buffer = self.buffer.resized(self.config.capacity)
+        if self.buffer.capacity < self.capacity:  # extended (buffer_size 0 keeps every sample)
+            self.buffer = self.buffer.resized(self.capacity)
         self.rng.bit_generator.state = state["rng"]
         self.sampler.set_state(state["workers"])
         self.samples, self.episodes, self.updates = state["samples"], state["episodes"], state["updates"]
@@ -360,12 +378,24 @@ class Trainer:
         self.rows = state["rows"]
         self.last_train_return = state["last_train_return"]
 
+    @property
+    def capacity(self) -> int:
+        """Replay capacity in transitions: ``buffer_size``, else every sample of every lane."""
+        cfg = self.config
+        return cfg.buffer_size or cfg.steps * self.lanes
+
     # ------------------------------------------------------------ the loop
     def _add(self, ep: EpisodeData) -> np.ndarray:
-        return self.buffer.add(
+        """The episode into the replay buffer (and its counterfactual lanes); its rewards."""
+        rewards = self.buffer.add(
             ep.obs, ep.action, ep.next_obs, ep.env_reward, ep.terminated, ep.truncated,
             reward=ep.reward, reward_model=None if ep.reward is not None else self.reward_model,
         )  # fmt: skip
+        if self.lanes > 1:
+            for obs, next_obs in counterfactual_lanes(self.reward_model, ep.obs, ep.next_obs):
+                self.buffer.add(obs, ep.action, next_obs, ep.env_reward, ep.terminated, ep.truncated,
+                                reward_model=self.reward_model)  # fmt: skip
+        return rewards
 
     def _evaluate(self) -> dict[str, Any]:
         result = self.evaluator.run(self.agent, self.samples)

@@ -10,7 +10,13 @@ from clipmotion.rewards.base import (
 )
 from clipmotion.rewards.env_reward import EnvReward
 from clipmotion.rewards.labeller import LABELLER_VERSION, MotionLabeller, StateMotionReward
-from clipmotion.rewards.progress import ProgressReward, StageTracker, episode_rewards, stage_dim
+from clipmotion.rewards.progress import (
+    ProgressReward,
+    StageTracker,
+    counterfactual_lanes,
+    episode_rewards,
+    stage_dim,
+)
 
 __all__ = [
     "LABELLER_VERSION",
@@ -22,6 +28,7 @@ __all__ = [
     "StageTracker",
     "StateMotionReward",
     "Transitions",
+    "counterfactual_lanes",
     "known_rewards",
     "make_reward",
     "episode_rewards",

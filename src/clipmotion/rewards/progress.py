@@ -223,6 +223,31 @@ def episode_rewards(model: object, states: np.ndarray, env_rewards: np.ndarray |
     return np.asarray(model.rewards(batch), dtype=np.float32)  # type: ignore[attr-defined]
 
 
+def counterfactual_lanes(model: object, obs: np.ndarray, next_obs: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Counterfactual copies of one episode's stage-augmented transitions (the reward
+    machine's counterfactual experience, CRM: Icarte et al. 2022).
+
+    A transition's label depends on ``(s, s')`` alone, so the same transition can be read
+    at any stage. Lane ``j`` (``j = 1..n``) is the episode as it would read had stage ``j``
+    been reached before it began: every stage ``k`` becomes ``max(j, k)``, on ``s`` and on
+    ``s'``. Each lane is a consistent episode of the reward machine (``max(j, k')`` is
+    ``max(max(j, k), label)``), so n-step returns along it stay valid; its rewards are the
+    model's own on the lane's transitions. Returns ``n`` pairs ``(obs, next_obs)`` in the
+    input's dtype; lane 0 is the episode itself.
+    """
+    tracker: StageTracker = model.tracker  # type: ignore[attr-defined]
+    raw, stage = tracker.split(obs)
+    raw_next, stage_next = tracker.split(next_obs)
+    dtype = np.asarray(obs).dtype
+    return [
+        (
+            tracker.augment(raw, np.maximum(stage, j)).astype(dtype),
+            tracker.augment(raw_next, np.maximum(stage_next, j)).astype(dtype),
+        )
+        for j in range(1, tracker.n + 1)
+    ]
+
+
 def stage_dim(model: object) -> int:
     """Values a reward model appends to the observation (0 unless it tracks a stage)."""
     return int(getattr(model, "stage_dim", 0))
