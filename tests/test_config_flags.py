@@ -46,6 +46,11 @@ def test_train_flags_give_the_dataclass_defaults_and_override_only_what_is_given
     args = p.parse_args(["train", "--task", "button-press-v3", "--out", str(tmp_path), "--warmup", "7", "--seed", "3"])
     cfg = config_from_args(args)
     assert cfg == TrainConfig(task="button-press-v3", warmup_samples=7, seed=3)
+    args = p.parse_args(["train", "--task", "drawer-open-v3", "--reward", "motion-progress", "--out", str(tmp_path),
+                         "--counterfactual-stages"])  # fmt: skip
+    assert config_from_args(args).counterfactual_stages is True
+    args = p.parse_args(["train", "--task", "drawer-open-v3", "--out", str(tmp_path), "--no-counterfactual-stages"])
+    assert config_from_args(args).counterfactual_stages is False
 
 
 @pytest.mark.parametrize("name", ["steps", "eval_every", "backend", "cpus_per_trial", "ray_num_cpus"])

@@ -3,7 +3,8 @@
 >>> add_config_flags(parser, TrainConfig, skip={"agent"})       # doctest: +SKIP
 >>> TrainConfig(**config_values(args, TrainConfig))               # doctest: +SKIP
 
-Every field becomes ``--field-name`` (``dest`` the field's name) with the field's type, and
+Every field becomes ``--field-name`` (``dest`` the field's name) with the field's type (a
+``bool`` one ``--field-name`` / ``--no-field-name``), and
 its help is the field's docstring (the string literal under it in the class body, read with
 ``ast``) followed by the dataclass default. The flags default to ``None``, so
 :func:`config_values` passes on only what was given and the dataclass fills in the rest.
@@ -23,7 +24,7 @@ import typing
 from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
-_SCALARS = (int, float, str)
+_SCALARS = (int, float, str, bool)
 
 
 @functools.cache
@@ -52,7 +53,7 @@ def _plain(doc: str) -> str:
 
 
 def _scalar_type(hint: Any) -> type | None:
-    """``int``, ``float`` or ``str`` for a field of that type or that type ``| None``; else None."""
+    """``int``, ``float``, ``str`` or ``bool`` for a field of that type or that type ``| None``; else None."""
     if hint in _SCALARS:
         return hint
     if typing.get_origin(hint) in (typing.Union, types.UnionType):
@@ -81,7 +82,8 @@ def add_config_flags(
 
     ``flags`` renames a field's flag(s) (``{"warmup_samples": ["--warmup"]}``), ``choices``
     restricts its values, ``helps`` replaces its docstring as help; the default is still
-    appended. Fields in ``skip`` and fields that are not ``int``/``float``/``str`` get no flag.
+    appended. A ``bool`` field gets ``--name`` and ``--no-name``. Fields in ``skip`` and fields
+    that are not ``int``/``float``/``str``/``bool`` get no flag.
     """
     hints = typing.get_type_hints(cls)
     docs = field_docs(cls)
@@ -91,7 +93,12 @@ def add_config_flags(
         text = _plain(helps.get(f.name) or docs.get(f.name, ""))
         if f.default not in (dataclasses.MISSING, None):  # a None default is the docstring's to explain
             text = f"{text} (default: {f.default})" if text else f"default: {f.default}"
-        kwargs: dict[str, Any] = {"type": _scalar_type(hints[f.name]), "dest": f.name, "default": None, "help": text}
+        kind = _scalar_type(hints[f.name])
+        kwargs: dict[str, Any] = {"dest": f.name, "default": None, "help": text}
+        if kind is bool:  # --field-name / --no-field-name
+            kwargs["action"] = argparse.BooleanOptionalAction
+        else:
+            kwargs["type"] = kind
         if f.name in choices:
             kwargs["choices"] = tuple(choices[f.name])
         parser.add_argument(*names, **kwargs)
