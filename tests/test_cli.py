@@ -42,7 +42,7 @@ def test_label_json_document_fields(capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["label", "--task", "fly-v3"], "unknown task 'fly-v3'; known tasks: basketball-v3, bin-picking-v3, box-close-v3, button"),
+        (["label", "--task", "fly-v3"], "unknown task 'fly-v3'; known tasks: basketball-v3, bin-picking-v3, box-close"),
         (["label", "--task", "pick-place-v3", "--episodes", "0"], "episodes must be >= 1"),
         (["label", "--task", "pick-place-v3", "--policy", "scripted"], "neither expert, noisy, random nor a training"),
     ],
