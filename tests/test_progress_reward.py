@@ -91,11 +91,13 @@ def random_scene_states(task_name: str, rng: np.random.Generator, length: int) -
     return base
 
 
+@pytest.mark.parametrize("gated", [False, True])
 @pytest.mark.parametrize("task_name", PAPER_TASKS)
-def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str) -> None:
+def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str, gated: bool) -> None:
     task = load_task(task_name)
     rng = np.random.default_rng(7)
-    exact, discounted = ProgressReward(task), ProgressReward(task, discount=0.99)
+    exact = ProgressReward(task, grip_gated=gated)
+    discounted = ProgressReward(task, discount=0.99, grip_gated=gated)
     tracker = exact.tracker
     for _ in range(50):
         length = int(rng.integers(2, 12))
@@ -112,6 +114,30 @@ def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_
             assert exact.rewards(loop).sum() <= exact.rewards(stay).sum() + 1e-5
         shaping_d = discounted.rewards(loop).astype(np.float64) - discounted.goal_reward * goal_steps
         assert shaping_d.sum() <= 1e-5  # γ < 1: Φ ≥ 0, so a loop's shaping sums to ≤ 0
+
+
+def test_grip_gated_pays_closing_and_the_goal_only_with_the_gripper_at_the_puck() -> None:
+    task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
+    plain, gated = ProgressReward(task), ProgressReward(task, grip_gated=True)
+    raw = np.zeros((4, task.obs_dim))
+    raw[:, 4:7] = [0.0, 0.6, 0.02]  # the puck
+    raw[:, 36:39] = [0.1, 0.8, 0.2]  # the goal
+    offset = np.asarray(task.gripper.offset)
+    at_puck, far = raw[0, 4:7] - offset, raw[0, 4:7] - offset + [0.0, 0.0, 0.5]
+    raw[:, :3] = [at_puck, far, at_puck, far]
+    raw[:, 3] = [0.0, 0.0, 1.0, 1.0]  # closed, closed, open, open
+    grasp_next = plain.progress(task.scene(raw), np.full(4, 1))
+    grasp_gated = gated.progress(task.scene(raw), np.full(4, 1))
+    far_c = np.exp(-0.5 / plain.scale)
+    np.testing.assert_allclose(grasp_next, [1.0, 0.5 + 0.5 * far_c, 0.5, 0.5 * far_c])  # closing far pays ½
+    np.testing.assert_allclose(grasp_gated, [1.0, far_c, 0.5, 0.5 * far_c])  # closing far pays ~0
+    goal_c = np.exp(-task.goal.distance(task.scene(raw)) / plain.scale)
+    np.testing.assert_allclose(plain.progress(task.scene(raw), np.full(4, 3)), goal_c)  # the gripper anywhere
+    np.testing.assert_allclose(gated.progress(task.scene(raw), np.full(4, 3)),
+                               [1, far_c, 1, far_c] * (0.5 + 0.5 * goal_c))  # fmt: skip
+    np.testing.assert_allclose(gated.progress(task.scene(raw), np.full(4, 4)), goal_c)  # at the goal: no gate
+    with pytest.raises(ValueError, match="grip_gated"):
+        ProgressReward(task, grip_gated=1)
 
 
 def test_stage_is_the_running_maximum_of_the_labels_and_motion_reward_matches_the_batch() -> None:

@@ -125,8 +125,18 @@ class ProgressReward:
     """Stage progress plus a potential-based within-stage term; the goal pays per step.
 
     Options: ``discount`` γ of the shaping (1 by default, see below), ``goal_reward`` g
-    paid on every goal step, ``stage_value`` w of one stage, and ``scale`` σ (metres) of
-    the closeness ``exp(−d/σ)``.
+    paid on every goal step, ``stage_value`` w of one stage, ``scale`` σ (metres) of
+    the closeness ``exp(−d/σ)``, and ``grip_gated`` (false by default).
+
+    ``grip_gated``: the grasp and object motions' ψ (and, after a last object motion, the
+    goal-next stage's) become ``c_grip · (½ + ½·term)`` instead of ``½·c_grip + ½·term``,
+    so closing the gripper, or the object's approach to its target, is paid only where
+    the gripper is at the object. Why: the ``pick-place`` agents of
+    ``results/progress-300k`` that fail sit at the grasp stage half-closed away from the
+    puck (closing anywhere is half of ψ there), or reach the goal-next stage after one
+    step of moving the puck and then leave it (ψ there was the puck's closeness to the
+    goal alone, the gripper anywhere). ψ stays a function of the state and the stage in
+    [0, 1], so everything below holds for it too.
 
     Why ``γ = 1`` and not the agent's 0.99: with the agent's γ the shaping changes no
     advantage at all (Ng et al.), so once the critic has converged it gives a policy that
@@ -147,6 +157,7 @@ class ProgressReward:
         goal_reward: float = 1.0,
         stage_value: float = 1.0,
         scale: float = 0.15,
+        grip_gated: bool = False,
     ) -> None:
         for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
                                 ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9)):  # fmt: skip
@@ -154,11 +165,14 @@ class ProgressReward:
                 raise ValueError(f"motion-progress option {key!r} must be a finite number >= {low}, got {value!r}")
         if discount > 1:
             raise ValueError(f"motion-progress option 'discount' must be <= 1, got {discount!r}")
+        if not isinstance(grip_gated, bool):
+            raise ValueError(f"motion-progress option 'grip_gated' must be true or false, got {grip_gated!r}")
         self.task = task
         self.tracker = StageTracker(task)
         self.labeller = self.tracker.labeller
         self.discount, self.goal_reward = float(discount), float(goal_reward)
         self.stage_value, self.scale = float(stage_value), float(scale)
+        self.grip_gated = grip_gated
 
     @property
     def stage_dim(self) -> int:
@@ -182,16 +196,27 @@ class ProgressReward:
             if motion.kind in _GRIPPER_KINDS:
                 psi[rows] = grip
             elif motion.kind == "grasp":
-                psi[rows] = 0.5 * grip + 0.5 * (1.0 - np.clip(scene.openness[rows], 0.0, 1.0))
+                psi[rows] = self._with_grip(grip, 1.0 - np.clip(scene.openness[rows], 0.0, 1.0))
             elif motion.kind in _OBJECT_KINDS:
                 x, y = scene.positions[motion.object][rows], scene.positions[motion.target][rows]
-                psi[rows] = 0.5 * grip + 0.5 * _closeness(distance(x, y), c)
+                psi[rows] = self._with_grip(grip, _closeness(distance(x, y), c))
             else:  # a new motion kind: no within-stage term until one is written for it
                 psi[rows] = 0.0
         rows = stage >= self.task.n - 1  # all motions done: the goal is next, or reached and to be held
         if rows.any():
             psi[rows] = _closeness(self.task.goal.distance(scene)[rows], c)
+        last = self.task.motions[-1] if self.task.motions else None
+        rows = stage == self.task.n - 1  # the goal is next: with grip_gated, still paid through the grip
+        if self.grip_gated and last is not None and last.kind in _OBJECT_KINDS and rows.any():
+            grip = _closeness(distance(scene.gripper[rows], scene.grip_points[last.object][rows]), c)
+            psi[rows] = self._with_grip(grip, psi[rows])
         return psi
+
+    def _with_grip(self, grip: np.ndarray, term: np.ndarray) -> np.ndarray:
+        """ψ of a motion done with the object in hand: the gripper's closeness and the
+        motion's own term, added (``½·grip + ½·term``) or, with ``grip_gated``, the term
+        counted only where the gripper is at the object (``grip · (½ + ½·term)``)."""
+        return grip * (0.5 + 0.5 * term) if self.grip_gated else 0.5 * grip + 0.5 * term
 
     def potential(self, aug_obs: np.ndarray) -> np.ndarray:
         """``(B,)`` Φ(s, k) = w · (k + ψ_k(s)) of augmented states."""
