@@ -367,12 +367,41 @@ ROUND_TOLERANCE = 0.0025
 """A round ``within`` may lose this much agreement against the best cut."""
 
 
-def _stats(d: np.ndarray, y: np.ndarray, within: float) -> tuple[float, float, float]:
-    goal = d <= within
+def _stats(goal: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """``(agreement, precision, recall)`` of a goal mask against the success flags ``y``."""
     both = int((goal & y).sum())
     precision = both / goal.sum() if goal.any() else 1.0
     recall = both / y.sum() if y.any() else 1.0
     return float((goal == y).mean()), float(precision), float(recall)
+
+
+def _fit_cut(d: np.ndarray, y: np.ndarray, below: bool) -> tuple[float, float, float]:
+    """``(cut, lo, hi)``: the cut of ``d`` that best agrees with ``y``, goal = ``d <= cut``
+    (``below``) or ``d > cut``.
+
+    The best cut lies between two sorted values ``lo < hi`` (their middle, to 0.1 mm); a
+    round value (1 cm, else 5 mm; up to 0.3 m, and down to −0.3 m for ``d > cut``) is
+    taken instead when it agrees within :data:`ROUND_TOLERANCE` of the best.
+    """
+    order = np.argsort(d, kind="stable")
+    ds, ys = d[order], y[order]
+    tp, fp = np.cumsum(ys), np.cumsum(~ys)  # cut after index k: the first k + 1 are below it
+    pos, n = int(ys.sum()), len(ys)
+    agree = (tp + ((n - pos) - fp)) / n if below else (fp + (pos - tp)) / n
+    agree = np.where(np.append(ds[1:] > ds[:-1], True), agree, -1)  # only real cuts
+    k = int(np.argmax(agree))
+    lo, hi = float(ds[k]), float(ds[k + 1]) if k + 1 < n else float(ds[k]) + 0.01
+    cut = round((lo + hi) / 2, 4) if hi > lo else lo
+    best = float(agree[k])
+    for step in GRID:
+        top = int(0.3 / step)
+        grid = np.arange(1 if below else -top, top + 1) * step
+        scores = np.array([(((d <= g) if below else (d > g)) == y).mean() for g in grid])
+        j = int(np.argmax(scores))
+        if scores[j] >= best - ROUND_TOLERANCE:
+            cut = round(float(grid[j]), 4) + 0.0  # + 0.0: no -0.0
+            break
+    return cut, lo, hi
 
 
 def fit_threshold(d: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float, float]:
@@ -382,25 +411,8 @@ def fit_threshold(d: np.ndarray, y: np.ndarray) -> tuple[float, float, float, fl
     5 mm, up to 0.3 m) is taken instead when it agrees within :data:`ROUND_TOLERANCE` of
     it. ``margin`` is the width of the best cut's interval relative to ``within``.
     """
-    order = np.argsort(d, kind="stable")
-    ds, ys = d[order], y[order]
-    tp, fp = np.cumsum(ys), np.cumsum(~ys)
-    pos, n = int(ys.sum()), len(ys)
-    agree = (tp + ((n - pos) - fp)) / n  # threshold ds[k] takes the first k + 1
-    agree = np.where(np.append(ds[1:] > ds[:-1], True), agree, -1)  # only real cuts
-    k = int(np.argmax(agree))
-    lo, hi = float(ds[k]), float(ds[k + 1]) if k + 1 < n else float(ds[k]) + 0.01
-    within = round((lo + hi) / 2, 4) if hi > lo else lo
-    best = float(agree[k])
-    for step in GRID:
-        grid = np.arange(1, int(0.3 / step) + 1) * step
-        scores = np.array([(((d <= g) == y).mean()) for g in grid])
-        j = int(np.argmax(scores))
-        if scores[j] >= best - ROUND_TOLERANCE:
-            within = round(float(grid[j]), 4)
-            break
-    agreement, precision, recall = _stats(d, y, within)
-    return within, agreement, precision, recall, (hi - lo) / max(within, 1e-6)
+    within, lo, hi = _fit_cut(d, y, below=True)
+    return within, *_stats(d <= within, y), (hi - lo) / max(within, 1e-6)
 
 
 SCALES: tuple[tuple[float, float, float], ...] = (
@@ -427,29 +439,8 @@ def fit_above(d: np.ndarray, y: np.ndarray) -> tuple[float, float, float, float,
     Cuts are taken between sorted values, and a round value (1 cm, else 5 mm, in
     ``[-0.3, 0.3]``, 0 included) when it agrees within :data:`ROUND_TOLERANCE` of the best.
     """
-    order = np.argsort(d, kind="stable")
-    ds, ys = d[order], y[order]
-    n, pos = len(ys), int(ys.sum())
-    below_neg = np.cumsum(~ys)  # cut after index k: the first k + 1 are "not goal"
-    above_pos = pos - np.cumsum(ys)
-    agree = (below_neg + above_pos) / n
-    agree = np.where(np.append(ds[1:] > ds[:-1], True), agree, -1)
-    k = int(np.argmax(agree))
-    lo, hi = float(ds[k]), float(ds[k + 1]) if k + 1 < n else float(ds[k]) + 0.01
-    above = round((lo + hi) / 2, 4)
-    best = float(agree[k])
-    for step in GRID:
-        grid = np.arange(-int(0.3 / step), int(0.3 / step) + 1) * step
-        scores = np.array([((d > g) == y).mean() for g in grid])
-        j = int(np.argmax(scores))
-        if scores[j] >= best - ROUND_TOLERANCE:
-            above = round(float(grid[j]), 4) + 0.0
-            break
-    goal = d > above
-    both = int((goal & y).sum())
-    precision = both / goal.sum() if goal.any() else 1.0
-    recall = both / y.sum() if y.any() else 1.0
-    return above, float((goal == y).mean()), float(precision), float(recall), (hi - lo) / max(abs(above), 0.01)
+    above, lo, hi = _fit_cut(d, y, below=False)
+    return above, *_stats(d > above, y), (hi - lo) / max(abs(above), 0.01)
 
 
 def goal_offsets(demos: Demonstrations, start: int, offset: tuple[float, float, float]) -> list[tuple[float, ...]]:
