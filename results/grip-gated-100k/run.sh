@@ -3,7 +3,9 @@
 # (hidden 128, 25 updates per 100-step episode, n-step 3, 5K warm-up, std 0.5 -> 0.1 over
 # 100K samples, evaluation every 10K samples, 10 episodes at the 500-step horizon) with the
 # reward option grip_gated=true, so its trials compare with progress-100k's seed by seed.
-# A trial that exists is resumed to STEPS (its replay buffer grows to STEPS). Each trial's
+# A trial that exists is resumed to STEPS with the replay window of results/progress-300k
+# (buffer_size 100000: the newest 100K transitions, set in its config.json first; up to 100K
+# samples that is what it had), so that it compares with those trials. Each trial's
 # config.json + metrics.csv is committed as soon as it finishes.
 # Usage: results/grip-gated-100k/run.sh TASK SEED [STEPS]
 set -eu
@@ -13,6 +15,7 @@ RUN=results/grip-gated-100k/runs/$TASK/motion-progress/seed$SEED
 CM=${CLIPMOTION:-$ROOT/.venv/bin/clipmotion}
 cd "$ROOT"
 if [ -f "$RUN/config.json" ]; then
+  "${PYTHON:-$ROOT/.venv/bin/python}" -c 'import json, sys; p = sys.argv[1]; c = json.load(open(p)); c["buffer_size"] = 100000; json.dump(c, open(p, "w"), indent=1)' "$RUN/config.json"
   "$CM" train --resume "$RUN" --steps "$STEPS" --no-progress
 else
   "$CM" train --task "$TASK" --reward motion-progress --reward-option grip_gated=true --steps "$STEPS" \
