@@ -165,11 +165,13 @@ def main() -> None:
         print(json.dumps({"config": vars(args), "ms_per_update": profile(runs, args.updates)}, indent=1))
         return
     rates: dict[str, list[float]] = {k: [] for k in runs}
+    cpu_rates: dict[str, list[float]] = {k: [] for k in runs}  # per second of this thread's CPU time
     for _ in range(args.repeats):
         for name, run in runs.items():
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             run(args.updates)
             rates[name].append(args.updates / (time.perf_counter() - t))
+            cpu_rates[name].append(args.updates / (time.thread_time() - c))
     out = {
         "config": vars(args),
         "torch": torch.__version__,
@@ -177,8 +179,12 @@ def main() -> None:
         "compile_s": compile_s,
         "median_updates_per_s": {k: round(statistics.median(v), 1) for k, v in rates.items()},
         "all_updates_per_s": {k: [round(x, 1) for x in v] for k, v in rates.items()},
+        # CPU time of the (single) compute thread: what a core of its own would give, whatever
+        # else shares the machine (time slices lost to other processes do not count)
+        "median_updates_per_cpu_s": {k: round(statistics.median(v), 1) for k, v in cpu_rates.items()},
     }
     out.update(_ratios(rates))
+    out.update({f"{k}_cpu": v for k, v in _ratios(cpu_rates).items()})
     print(json.dumps(out, indent=1))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
