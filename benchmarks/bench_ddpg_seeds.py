@@ -26,6 +26,7 @@ import torch
 from clipmotion.agents import DDPGAgent, DDPGConfig
 from clipmotion.agents.batched import BatchedDDPG, stack_batches
 from clipmotion.experiments.replay import ReplayBuffer
+from common import add_update_flags
 
 OBS_DIM, ACTION_DIM = 39, 4
 
@@ -75,13 +76,7 @@ def runners(args: argparse.Namespace) -> dict[str, Callable[[int], None]]:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--repeats", type=int, default=7)
-    p.add_argument("--updates", type=int, default=50)
-    p.add_argument("--batch", type=int, default=256)
-    p.add_argument("--hidden", type=int, default=256)
-    p.add_argument("--depth", type=int, default=2)
-    p.add_argument("--buffer", type=int, default=20_000)
+    add_update_flags(p, repeats=7, updates=50)
     p.add_argument("--precision", default="fp32", help="DDPGConfig.precision of both: fp32 or bf16")
     p.add_argument("--compile", action="store_true", help="DDPGConfig.compile=True for both (compiled in the warm-up)")
     args = p.parse_args()

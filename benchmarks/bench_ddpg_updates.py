@@ -31,6 +31,7 @@ import torch
 
 from clipmotion.agents import DDPGAgent, DDPGConfig
 from clipmotion.experiments.replay import ReplayBuffer
+from common import add_update_flags
 
 OBS_DIM, ACTION_DIM = 39, 4
 
@@ -129,13 +130,7 @@ def profile(runs: dict[str, Callable[[int], None]], updates: int) -> dict[str, d
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--updates", type=int, default=200)
-    p.add_argument("--batch", type=int, default=256)
-    p.add_argument("--hidden", type=int, default=256)
-    p.add_argument("--depth", type=int, default=2)
-    p.add_argument("--buffer", type=int, default=20_000)
+    add_update_flags(p, repeats=5, updates=200)
     p.add_argument(
         "--variants", default="fp32,bf16,compiled,bf16+compiled", help=f"ours, comma-separated: {', '.join(VARIANTS)}"
     )

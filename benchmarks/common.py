@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
 import time
@@ -29,3 +30,15 @@ def interleaved(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str,
             fn()
             times[name].append(time.perf_counter() - t0)
     return {k: statistics.median(v) for k, v in times.items()}
+
+
+def add_update_flags(p: argparse.ArgumentParser, repeats: int, updates: int) -> None:
+    """The flags of the agent-update benchmarks: threads, repeats, updates per repeat and the
+    agent's shape (batch, hidden width, depth) and replay buffer size."""
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--repeats", type=int, default=repeats)
+    p.add_argument("--updates", type=int, default=updates)
+    p.add_argument("--batch", type=int, default=256)
+    p.add_argument("--hidden", type=int, default=256)
+    p.add_argument("--depth", type=int, default=2)
+    p.add_argument("--buffer", type=int, default=20_000)
