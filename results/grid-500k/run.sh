@@ -26,14 +26,7 @@ if [ ! -e "$to" ]; then
   for src in results/progress-300k/runs results/progress-100k/n3/runs results/fastpath-100k/fp32/runs; do
     from=$src/$TASK/$REWARD/seed$SEED
     if [ -f "$from/checkpoints/latest" ]; then
-      latest=$(cat "$from/checkpoints/latest")
-      mkdir -p "$to/checkpoints"
-      cp "$from/metrics.csv" "$to/"
-      "$PY" -c 'import json, sys; c = json.load(open(sys.argv[1])); c["buffer_size"] = 100000; json.dump(c, open(sys.argv[2], "w"), indent=1)' \
-        "$from/config.json" "$to/config.json"
-      cp -r "$from/checkpoints/$latest" "$to/checkpoints/"
-      cp "$from/checkpoints/latest" "$to/checkpoints/"
-      echo "$to: continued from $from at $latest"
+      PYTHON=$PY results/continue-trial.sh "$from" "$to"
       break
     fi
   done

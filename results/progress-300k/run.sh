@@ -22,15 +22,7 @@ for seed in $SEEDS; do
       from=$SRC/runs/$task/$reward/seed$seed
       to=$OUT/runs/$task/$reward/seed$seed
       if [ ! -e "$to" ]; then
-        latest=$(cat "$from/checkpoints/latest")
-        mkdir -p "$to/checkpoints"
-        cp "$from/metrics.csv" "$to/"
-        # the replay window these trials ran with: the 100K trials' ring of 100K transitions
-        # (before 2026-12-15 an extended run kept its old capacity; now buffer_size 0 grows it)
-        "$PY" -c 'import json, sys; c = json.load(open(sys.argv[1])); c["buffer_size"] = 100000; json.dump(c, open(sys.argv[2], "w"), indent=1)' \
-          "$from/config.json" "$to/config.json"
-        cp -r "$from/checkpoints/$latest" "$to/checkpoints/"
-        cp "$from/checkpoints/latest" "$to/checkpoints/"
+        PYTHON=$PY results/continue-trial.sh "$from" "$to"
       fi
       "$CM" grid --tasks "$task" --rewards "$reward" --seeds "$seed" --steps "$STEPS" --eval-every 10000 \
         --out "$OUT" --train "$T"
