@@ -3,8 +3,9 @@
 Both: two critics, actor updated every step (TD3 ``policy_delay=1``), target-policy
 smoothing, Polyak targets, batch 256, hidden width 256, depth 2, sampling the batch from a
 filled replay buffer as part of each update. Our agent runs in each of ``--variants``
-(``fp32`` eager, ``bf16`` autocast, ``compiled``, ``bf16+compiled``; ``DDPGConfig.precision``
-and ``DDPGConfig.compile``). Timings alternate between all of them, repeat ``--repeats``
+(``fp32`` eager, ``bf16`` autocast, ``compiled``, ``bf16+compiled``; ``fused`` and ``bf16+fused``
+add the hand-written LayerNorm+SiLU kernel to an eager update; ``DDPGConfig.precision``,
+``.compile`` and ``.fused``). Timings alternate between all of them, repeat ``--repeats``
 times, and report medians and each variant's median ratio to SB3 (ratios per repeat).
 Compile time is paid in the warm-up and reported apart.
 
@@ -41,6 +42,8 @@ VARIANTS = {
     "bf16": {"precision": "bf16"},
     "compiled": {"compile": True},
     "bf16+compiled": {"precision": "bf16", "compile": True},
+    "fused": {"fused": True},
+    "bf16+fused": {"precision": "bf16", "fused": True},
 }
 
 

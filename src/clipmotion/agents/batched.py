@@ -31,7 +31,7 @@ from torch import nn
 from clipmotion.agents.compiling import CompiledOnce
 from clipmotion.agents.config import DDPGConfig
 from clipmotion.agents.ddpg import Batch, DDPGAgent, _adam
-from clipmotion.agents.networks import EnsembleLayerNorm, EnsembleLinear, TwinCritic
+from clipmotion.agents.networks import EnsembleLayerNorm, EnsembleLinear, Layers, TwinCritic, use_fused
 
 
 def stack_batches(batches: Sequence[Batch]) -> Batch:
@@ -52,7 +52,7 @@ def ensemble_mlp(
         width = hidden_dim
     if out_dim is not None:
         layers.append(EnsembleLinear(k, width, out_dim, full_precision=True))
-    return nn.Sequential(*layers)
+    return Layers(*layers)
 
 
 class SeedEncoder(nn.Module):
@@ -63,7 +63,7 @@ class SeedEncoder(nn.Module):
         self.net = ensemble_mlp(n, obs_dim, hidden_dim, depth - 1, None, full_precision_input=True)
         width = hidden_dim if depth > 1 else obs_dim
         first = EnsembleLinear(n, width, feature_dim, full_precision=depth == 1)  # raw states: fp32
-        self.out = nn.Sequential(first, EnsembleLayerNorm(n, feature_dim), nn.SiLU())
+        self.out = Layers(first, EnsembleLayerNorm(n, feature_dim), nn.SiLU())
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.out(self.net(obs))
@@ -180,6 +180,8 @@ class BatchedDDPG(DDPGAgent):
         _stack_into(self.actor, [a.actor for a in singles])
         _stack_into(self.critic, [a.critic for a in singles])
         self.encoder, self.actor, self.critic = (m.to(self.device) for m in (self.encoder, self.actor, self.critic))
+        for net in (self.encoder, self.actor, self.critic):
+            use_fused(net, cfg.fused)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.noise_rngs = [a.noise_rng for a in singles]
         """Exploration noise of :meth:`act`, one generator per seed."""

@@ -76,6 +76,12 @@ class DDPGConfig:
     compile: bool = False
     """``torch.compile`` the critic loss (TD target included) and the actor loss, one graph each;
     falls back to eager with a warning where compiling fails (e.g. no C++ compiler)."""
+    fused: bool = False
+    """Run every LayerNorm → SiLU pair of an eager update as one hand-written CPU kernel
+    (``agents/fused.py``), forward and backward: the same maths as torch's ops up to float rounding,
+    ~1.1× the fp32 eager update's speed (BENCHMARKS.md). Built with the system C compiler on first
+    use; torch's ops (and a warning) where it cannot be built. No effect with ``compile=True``,
+    whose graphs fuse these ops themselves."""
 
     def __post_init__(self) -> None:
         for name in ("hidden_dim", "feature_dim", "encoder_depth", "actor_depth", "critic_depth", "n_step"):
@@ -90,8 +96,9 @@ class DDPGConfig:
         _in_range("target_noise_clip", self.target_noise_clip, 0.0, float("inf"))
         if self.precision not in PRECISIONS:
             raise ValueError(f"DDPGConfig.precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
-        if not isinstance(self.compile, bool):
-            raise ValueError(f"DDPGConfig.compile must be true or false, got {self.compile!r}")
+        for name in ("compile", "fused"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"DDPGConfig.{name} must be true or false, got {getattr(self, name)!r}")
 
     def std(self, step: int) -> float:
         """Exploration std after ``step`` environment samples (the linear schedule)."""

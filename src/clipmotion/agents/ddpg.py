@@ -40,7 +40,7 @@ from torch import nn
 
 from clipmotion.agents.compiling import CompiledOnce
 from clipmotion.agents.config import DDPGConfig
-from clipmotion.agents.networks import Actor, Encoder, TwinCritic
+from clipmotion.agents.networks import Actor, Encoder, TwinCritic, use_fused
 
 
 class Batch(NamedTuple):
@@ -97,6 +97,9 @@ class DDPGAgent:
             self.actor = Actor(cfg.feature_dim, action_dim, cfg.hidden_dim, cfg.actor_depth).to(self.device)
             if not actor_only:
                 self.critic = TwinCritic(cfg.feature_dim, action_dim, cfg.hidden_dim, cfg.critic_depth).to(self.device)
+        for net in (self.encoder, self.actor, getattr(self, "critic", None)):
+            if net is not None:
+                use_fused(net, cfg.fused)
         self.noise_rng = np.random.default_rng(seed)
         """Exploration noise of :meth:`act`."""
         if actor_only:

@@ -10,6 +10,10 @@ layers whose inputs or outputs need full precision stay fp32 (:class:`FullPrecis
 and ``EnsembleLinear(full_precision=True)``): the encoder's first layer, which sees raw
 states (bf16 keeps 8 bits: 2 mm at 0.5 m), and the output heads, which give the Q values
 of the TD error and the actions. Parameters are fp32 in every mode.
+
+``DDPGConfig.fused`` runs each LayerNorm → SiLU pair as one hand-written kernel
+(:mod:`clipmotion.agents.fused`) instead of torch's ops: :class:`Layers` keeps the same
+modules and parameters (state dicts do not change) and only its forward differs.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from clipmotion.agents import fused as fused_kernel
+
 
 class FullPrecisionLinear(nn.Linear):
     """``nn.Linear`` that autocast leaves in fp32 (same parameters and state dict keys)."""
@@ -27,6 +33,39 @@ class FullPrecisionLinear(nn.Linear):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         with torch.autocast(x.device.type, enabled=False):
             return super().forward(x.float())
+
+
+class Layers(nn.Sequential):
+    """``nn.Sequential`` whose LayerNorm → SiLU pairs run as one fused kernel when ``fused`` is set.
+
+    Set it with :func:`use_fused`; where the kernel cannot be built, and inside ``torch.compile``
+    graphs (inductor fuses the pair itself, faster than a call into the kernel), the pairs run
+    as torch ops.
+    """
+
+    fused: bool = False
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        mods = list(self)
+        i = 0
+        while i < len(mods):
+            norm = mods[i]
+            pair = i + 1 < len(mods) and isinstance(norm, nn.LayerNorm | EnsembleLayerNorm)
+            if pair and self.fused and isinstance(mods[i + 1], nn.SiLU) and not torch.compiler.is_compiling():
+                x = fused_kernel.layer_norm_silu(x, norm.weight, norm.bias, norm.eps)
+                i += 2
+            else:
+                x = norm(x)
+                i += 1
+        return x
+
+
+def use_fused(module: nn.Module, on: bool) -> None:
+    """Run every :class:`Layers` inside ``module`` with the fused LayerNorm+SiLU kernel (if it builds here)."""
+    on = on and fused_kernel.available()
+    for m in module.modules():
+        if isinstance(m, Layers):
+            m.fused = on
 
 
 def mlp(
@@ -44,7 +83,7 @@ def mlp(
         width = hidden_dim
     if out_dim is not None:
         layers.append(FullPrecisionLinear(width, out_dim))
-    return nn.Sequential(*layers)
+    return Layers(*layers)
 
 
 class Encoder(nn.Module):
@@ -55,7 +94,7 @@ class Encoder(nn.Module):
         self.net = mlp(obs_dim, hidden_dim, depth - 1, None, full_precision_input=True)
         width = hidden_dim if depth > 1 else obs_dim
         linear = nn.Linear if depth > 1 else FullPrecisionLinear  # raw states: fp32
-        self.out = nn.Sequential(linear(width, feature_dim), nn.LayerNorm(feature_dim), nn.SiLU())
+        self.out = Layers(linear(width, feature_dim), nn.LayerNorm(feature_dim), nn.SiLU())
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.out(self.net(obs))
@@ -120,7 +159,7 @@ class TwinCritic(nn.Module):
             layers += [EnsembleLinear(k, width, hidden_dim), EnsembleLayerNorm(k, hidden_dim), nn.SiLU()]
             width = hidden_dim
         layers.append(EnsembleLinear(k, width, 1, full_precision=True))
-        self.net = nn.Sequential(*layers)
+        self.net = Layers(*layers)
 
     def forward(self, feature: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         x = torch.cat([feature, action], dim=-1)  # (B, F + A)
