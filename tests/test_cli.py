@@ -69,3 +69,18 @@ def test_label_a_trained_agent_from_its_run_folder(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["policy"] == f"agent:{tmp_path / 'run'}"
     assert len(doc["episodes"][0]["labels"]) == 100
+
+
+def test_reward_options_from_the_command_line_arrive_typed():
+    from clipmotion.cli import build_parser
+    from clipmotion.cli.train import config_from_args
+
+    args = build_parser().parse_args(
+        ["train", "--task", "pick-place-v3", "--reward", "motion-progress", "--out", "r",
+         "--reward-option", "scale=0.1", "--reward-option", "grip_gated=true", "--reward-option", "refresh_every=500",
+         "--reward-option", "model=runs/pp.safetensors", "--reward-option", "note=two words"]
+    )  # fmt: skip
+    options = config_from_args(args).reward_options
+    assert options == {"scale": 0.1, "grip_gated": True, "refresh_every": 500, "model": "runs/pp.safetensors",
+                       "note": "two words"}  # fmt: skip
+    assert type(options["refresh_every"]) is int

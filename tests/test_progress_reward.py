@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from clipmotion.cli.train import option_value
 from clipmotion.data.policies import ExpertPolicy
 from clipmotion.envs import MotionReward, make_env
 from clipmotion.envs.wrappers import StageObservation
@@ -138,11 +139,14 @@ def test_grip_gated_pays_closing_and_the_goal_only_with_the_gripper_at_the_puck(
     np.testing.assert_allclose(gated.progress(task.scene(raw), np.full(4, 4)), goal_c)  # at the goal: no gate
     with pytest.raises(ValueError, match="grip_gated"):
         ProgressReward(task, grip_gated=1)
-    # the command line's strings (`train --reward-option grip_gated=true --reward-option scale=0.1`)
-    from_cli = make_reward("motion-progress", task, grip_gated="true", scale="0.1")
+    # the command line (`train --reward-option grip_gated=true --reward-option scale=0.1`) hands
+    # the reward typed values; a string where a number belongs is refused
+    from_cli = make_reward("motion-progress", task, **{k: option_value(v) for k, v in (("grip_gated", "true"),
+                                                                                    ("scale", "0.1"))})  # fmt: skip
     assert from_cli.grip_gated is True and from_cli.scale == 0.1
-    with pytest.raises(ValueError, match="scale"):
-        make_reward("motion-progress", task, scale="wide")
+    for bad in ("wide", "0.1"):
+        with pytest.raises(ValueError, match="motion-progress option 'scale' must be a finite number"):
+            make_reward("motion-progress", task, scale=bad)
 
 
 def test_stage_is_the_running_maximum_of_the_labels_and_motion_reward_matches_the_batch() -> None:

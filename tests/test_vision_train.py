@@ -286,7 +286,7 @@ def _refresh_run(path, tmp_path, name: str, steps: int):
     from clipmotion.agents import DDPGConfig
     from clipmotion.experiments.trainer import TrainConfig, Trainer
 
-    options = {"model": str(path), "refresh_every": "100", "refresh_steps": str(steps), "refresh_batch_size": "16"}
+    options = {"model": str(path), "refresh_every": 100, "refresh_steps": steps, "refresh_batch_size": 16}
     log = tmp_path / name / "refresh.csv"  # the trainer's default: the run folder
     if steps:
         options["refresh_log"] = str(log := tmp_path / f"{name}.csv")
@@ -340,14 +340,16 @@ def test_refresh_options_are_checked():
     from clipmotion.vision.refresh import refresh_config
 
     assert refresh_config({"model": "m"}) is None
-    cfg = refresh_config({"refresh_every": "500", "refresh_lr": "3e-5", "refresh_log": "r.csv"})
+    cfg = refresh_config({"refresh_every": 500, "refresh_lr": 3e-5, "refresh_log": "r.csv"})
     assert (cfg.every, cfg.lr, cfg.log, cfg.steps) == (500, 3e-5, "r.csv", 20)
     with pytest.raises(ValueError, match=r"unknown image reward option\(s\) \['refresh_evry'\]; refresh options: "):
         refresh_config({"refresh_evry": 5})
     with pytest.raises(ValueError, match="refresh options need refresh_every"):
         refresh_config({"refresh_steps": 5})
-    with pytest.raises(ValueError, match="refresh_every must be an integer, got 'often'"):
+    with pytest.raises(ValueError, match="refresh_every must be an integer >= 1, got 'often'"):
         refresh_config({"refresh_every": "often"})
+    with pytest.raises(ValueError, match="refresh_lr must be a number > 0, got '3e-5'"):
+        refresh_config({"refresh_every": 500, "refresh_lr": "3e-5"})  # typed values only: the CLI parses them
     with pytest.raises(ValueError, match="refresh_steps must be an integer >= 0, got -1"):
         refresh_config({"refresh_every": 10, "refresh_steps": -1})
 

@@ -25,6 +25,16 @@ def _option(text: str) -> tuple[str, str]:
     return key, value
 
 
+def option_value(text: str) -> Any:
+    """A ``--reward-option`` value as the reward would get it from Python: JSON where it reads as
+    JSON (``0.1``, ``500``, ``true``, ``[1, 2]``), else the text itself (``model=pp.safetensors``).
+    The one place command-line strings become values; the rewards take typed options only."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the DDPG agent (writes a run folder; --resume continues one)")
     add_config_flags(
@@ -76,7 +86,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         raise ValueError("--task is required for a new run (or give --resume RUN_DIR)")
     return TrainConfig(
         **config_values(args, TrainConfig, _NOT_FLAGS),
-        reward_options=dict(args.reward_option),
+        reward_options={key: option_value(text) for key, text in args.reward_option},
         agent=_agent_config(args.agent),
     )
 

@@ -117,16 +117,6 @@ class StageTracker:
         return np.concatenate([[0], np.maximum.accumulate(np.asarray(labels, dtype=np.int64))])
 
 
-def _number(value: object) -> object:
-    """A command-line string that reads as a number, as that number; anything else unchanged."""
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return value
-    return value
-
-
 def _closeness(d: np.ndarray, scale: float) -> np.ndarray:
     return np.exp(-d / scale)
 
@@ -169,13 +159,6 @@ class ProgressReward:
         scale: float = 0.15,
         grip_gated: bool = False,
     ) -> None:
-        # command-line options (`train --reward-option scale=0.1`) arrive as strings
-        discount, goal_reward, stage_value, scale = (_number(v) for v in (discount, goal_reward, stage_value, scale))
-        grip_gated = (
-            {"true": True, "false": False}.get(grip_gated.lower(), grip_gated)
-            if isinstance(grip_gated, str)
-            else grip_gated
-        )
         for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
                                 ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9)):  # fmt: skip
             if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < low:

@@ -59,12 +59,12 @@ class RefreshConfig:
     """CSV file the refresh rows are appended to (created with a header)."""
 
     def __post_init__(self) -> None:
-        for name, low in (("every", 1), ("steps", 0), ("batch_size", 1), ("capacity", 1)):
+        for name, low in (("every", 1), ("steps", 0), ("batch_size", 1), ("capacity", 1), ("seed", 0)):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 raise ValueError(f"refresh_{name} must be an integer >= {low}, got {value!r}")
-        if not self.lr > 0:
-            raise ValueError(f"refresh_lr must be > 0, got {self.lr!r}")
+        if not isinstance(self.lr, int | float) or isinstance(self.lr, bool) or not self.lr > 0:
+            raise ValueError(f"refresh_lr must be a number > 0, got {self.lr!r}")
 
 
 class Refresher:
@@ -171,14 +171,4 @@ def refresh_config(options: dict[str, Any]) -> RefreshConfig | None:
         raise ValueError(f"unknown image reward option(s) {unknown}; refresh options: {allowed}")
     if "every" not in mine:
         raise ValueError(f"refresh options need refresh_every (samples between refreshes); refresh options: {allowed}")
-    for key, kind in _KINDS.items():  # command-line options arrive as strings
-        if isinstance(mine.get(key), str):
-            try:
-                mine[key] = kind(mine[key])
-            except ValueError:
-                raise ValueError(f"refresh_{key} must be {'an integer' if kind is int else 'a number'}, "
-                                 f"got {mine[key]!r}") from None  # fmt: skip
     return RefreshConfig(**mine)
-
-
-_KINDS: dict[str, type] = {"every": int, "steps": int, "batch_size": int, "capacity": int, "seed": int, "lr": float}
