@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # What each final agent does: `clipmotion label --policy RUN_DIR --episodes 5 --episode-steps 500`
 # for every run folder given that still has its checkpoints (git-ignored: a rerun of the
-# trials makes them), one table row each, written to OUT.
+# trials makes them), one table row each, written to OUT. A row that OUT already has for the
+# same run at the same number of samples is kept rather than recomputed (the same checkpoint).
 # Usage: results/motion-fractions.sh OUT RUN_DIR...
 set -eu
 cd "$(dirname "$0")/.."
@@ -19,6 +20,9 @@ out=$1; shift
     [ -d "$run/checkpoints" ] || continue
     task=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["task"])' "$run/config.json")
     samples=$(tail -1 "$run/metrics.csv" | cut -d, -f1)
+    # a row OUT already holds for this run at this many samples is the same agent: keep it
+    old=$([ -f "$out" ] && grep -F "| ${run#results/} | $samples | " "$out" | head -1 || true)
+    if [ -n "$old" ]; then echo "$old"; continue; fi
     text=$("$CM" label --task "$task" --policy "$run" --episodes 5 --episode-steps 500)
     fr=$(echo "$text" | grep '^steps per motion:' | sed 's/^steps per motion: //')
     sr=$(echo "$text" | grep -o 'success rate [0-9]*%' | sed 's/success rate //')
