@@ -302,3 +302,51 @@ def test_split_by_a_reward_option_leaves_it_out_of_rewards_that_do_not_take_it(t
     ]
     with pytest.raises(ReportError, match=r"no run has 'reward_options.refresh_step' to split by"):
         load_groups(root, split=("reward_options.refresh_step",))  # misspelt: no run has it
+
+
+def test_task_claims_judge_the_papers_claim_per_task_within_the_common_budget(tmp_path):
+    from clipmotion.experiments.report import task_claims
+
+    root = tmp_path / "runs"
+    points = [0, 10_000, 20_000, 30_000]
+    curves = {  # (task, reward): per-seed success at `points`
+        ("faster-higher", "motion-progress"): [[0, 0.9, 1, 1], [0, 0.8, 1, 1]],
+        ("faster-higher", "default"): [[0, 0, 0.2, 0.1], [0, 0, 0.1, 0.3]],
+        ("faster-level", "motion-progress"): [[0, 0.9, 1, 1], [0, 1, 1, 1]],
+        ("faster-level", "default"): [[0, 0, 1, 1], [0, 0.5, 0.9, 1]],
+        ("slower-lower", "motion-progress"): [[0, 0, 0.1, 0.2], [0, 0, 0.3, 0.1]],
+        ("slower-lower", "default"): [[0, 0.9, 1, 1], [0, 0.85, 0.9, 1]],
+        ("neither", "motion-progress"): [[0, 0.1, 0.3, 0.2], [0, 0.2, 0, 0.4]],
+        ("same", "motion-progress"): [[0, 0.9, 1, 1], [0, 0.5, 1, 1]],
+        ("same", "default"): [[0, 0.5, 1, 1], [0, 0.9, 1, 1]],
+        ("neither", "default"): [[0, 0, 0.5, 0.6], [0, 0.1, 0.2, 0.1]],
+    }
+    for (task, reward), seeds in curves.items():
+        for seed, success in enumerate(seeds):
+            make_run(root, task, reward, seed, success, samples=points)
+    # a longer default run on one task: compared at the budget both reached, not at its own end
+    make_run(root, "faster-higher", "default", 2, [0, 0, 0, 0, 1.0, 1.0], samples=[*points, 40_000, 50_000])
+    claims = {c.task: c for c in task_claims(load_groups(root), np.random.default_rng(0), reps=200)}
+    assert sorted(claims) == ["faster-higher", "faster-level", "neither", "same", "slower-lower"]
+    assert (claims["same"].ends, claims["same"].learns, claims["same"].verdict) == ("level", "as fast", "no difference")
+    c = claims["faster-higher"]
+    assert c.samples == 30_000 and len(c.final[1]) == 3  # the third default seed, cut at 30K
+    assert c.reach == ([10_000, 10_000], [None, None, None])
+    assert (c.p, c.lo, c.hi) == (1.0, 1.0, 1.0)
+    assert (c.ends, c.learns, c.verdict) == ("higher", "faster", "holds")
+    assert (claims["faster-level"].ends, claims["faster-level"].learns) == ("level", "faster")
+    assert claims["faster-level"].verdict == "holds"
+    assert (claims["slower-lower"].ends, claims["slower-lower"].verdict) == ("lower", "does not hold")
+    assert claims["slower-lower"].learns == "slower"
+    n = claims["neither"]
+    assert (n.learns, n.verdict) == ("neither reaches 80%", "not shown") and n.lo <= 0.5 <= n.hi
+
+
+def test_report_has_the_task_by_task_claim_table(runs, tmp_path):
+    text = write_report(runs, tmp_path / "out", reps=200).read_text()
+    section = text.split("## Task by task: does it learn faster and end higher than Metaworld default?")[1]
+    rows = [line for line in section.split("\n## ")[0].splitlines() if line.startswith("| button") or
+            line.startswith("| window")]  # fmt: skip
+    assert len(rows) == 2
+    assert rows[0].startswith("| button-press-v3 | CLIP-Motion (state) | 5 / 5 | 150K | 0.90 / 0.50 | 1.00 [1.00, 1.0")
+    assert rows[0].endswith("| higher | faster | **holds** |")

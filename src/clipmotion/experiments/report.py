@@ -583,6 +583,86 @@ def improvements(
     return out
 
 
+@dataclass(frozen=True)
+class TaskClaim:
+    """The paper's claim on one task ("learns faster and ends higher"): one reward against the baseline.
+
+    Both are compared at the last evaluation every run of both reached (``samples``), and the
+    samples to 80% success are counted within that budget, so a longer run is not favoured.
+    """
+
+    task: str
+    reward: str
+    baseline: str
+    samples: int
+    final: tuple[np.ndarray, np.ndarray]
+    """Each seed's success at ``samples``: (reward, baseline)."""
+    p: float
+    lo: float
+    hi: float
+    """P(reward > baseline) on this task alone, with its 95% bootstrap interval."""
+    reach: tuple[list[int | None], list[int | None]]
+    """Per seed, the samples at which it first reached 80% success (None: never, within ``samples``)."""
+
+    @staticmethod
+    def _median(reach: list[int | None]) -> float:
+        return float(np.median([np.inf if r is None else r for r in reach]))
+
+    @property
+    def ends(self) -> str:
+        """"higher"/"lower" where the interval of P excludes 0.5; "level" where every run of both
+        ends at one value; else "not shown"."""
+        if self.lo > 0.5:
+            return "higher"
+        if self.hi < 0.5:
+            return "lower"
+        values = np.concatenate(self.final)
+        return "level" if np.all(values == values[0]) else "not shown"
+
+    @property
+    def learns(self) -> str:
+        """Median samples to 80% over all seeds (a seed that never gets there counts as later than any)."""
+        x, y = self._median(self.reach[0]), self._median(self.reach[1])
+        if math.isinf(x) and math.isinf(y):
+            return "neither reaches 80%"
+        return "faster" if x < y else "slower" if x > y else "as fast"
+
+    @property
+    def verdict(self) -> str:
+        """"holds" (faster, and ends higher or level), "no difference" (as fast and level), "does not
+        hold" (ends lower, or slower or as fast without ending higher), else "not shown"."""
+        if self.learns == "faster" and self.ends in ("higher", "level"):
+            return "holds"
+        if self.learns == "as fast" and self.ends == "level":
+            return "no difference"
+        if self.ends == "lower" or (self.learns in ("slower", "as fast") and self.ends != "higher"):
+            return "does not hold"
+        return "not shown"
+
+
+def task_claims(
+    groups: dict[tuple[str, str], Group], rng: np.random.Generator, reps: int = 1000, baseline: str = "default"
+) -> list[TaskClaim]:
+    """A :class:`TaskClaim` for every (task, reward) that the baseline ran too."""
+    out = []
+    for task, reward in sorted(groups, key=lambda k: (k[0], _order({r for _, r in groups}).index(k[1]))):
+        if reward == baseline or (task, baseline) not in groups:
+            continue
+        gx, gy = groups[(task, reward)], groups[(task, baseline)]
+        common = set.intersection(*(set(c.samples.tolist()) for c in gx.curves + gy.curves))
+        if not common:
+            continue
+        at = max(common)
+        finals, reach = [], []
+        for g in (gx, gy):
+            curves = sorted(g.curves, key=lambda c: c.seed)
+            finals.append(np.array([c.success[c.samples == at][0] for c in curves]))
+            reach.append([samples_to_reach(c.samples[c.samples <= at], c.success[c.samples <= at]) for c in curves])
+        p, lo, hi = probability_of_improvement(finals[0][:, None], finals[1][:, None], rng, reps)
+        out.append(TaskClaim(task, reward, baseline, at, (finals[0], finals[1]), p, lo, hi, (reach[0], reach[1])))
+    return out
+
+
 TAUS = np.linspace(0.0, 1.0, 21)
 
 
@@ -746,10 +826,14 @@ def write_report(
     profs = profiles(groups, rng, reps)
     prof_png = plot_profiles(profs, out)
 
+    # its own generator, so that adding this section left every table above and below as it was
+    claims = task_claims(groups, np.random.default_rng([seed, 1]), reps, baseline)
+
     table = _Table(stats)
     lines = [
         *_intro_lines(root, metric, stats, seed, reps, split),
         *_improvement_lines(gains, baseline),
+        *_claim_lines(claims, baseline),
         *_curve_lines(curves_png),
         *_final_lines(table, rng, reps),
         *_reach_lines(table),
@@ -820,6 +904,43 @@ def _improvement_lines(gains: list[Improvement], baseline: str = "default") -> l
         )
     if not gains:
         lines.append(f"| — | — | — | — | — | no reward shares a task with {REWARD_LABEL.get(baseline, baseline)} |")
+    return lines
+
+
+def _reach_cell(reach: list[int | None]) -> str:
+    hits = sum(r is not None for r in reach)
+    median = TaskClaim._median(reach)
+    return f"{hits}/{len(reach)}, {_fmt_samples(int(median)) if math.isfinite(median) else 'never'}"
+
+
+def _claim_lines(claims: list[TaskClaim], baseline: str = "default") -> list[str]:
+    if not claims:
+        return []
+    y = REWARD_LABEL.get(baseline, baseline)
+    lines = [
+        "",
+        f"## Task by task: does it learn faster and end higher than {y}?",
+        "",
+        "The paper's claim, per task. Each pair is compared at the last evaluation all its runs reached. "
+        "*Ends*: higher or lower where the 95% interval of P(X > Y) on that task alone excludes 0.5, level "
+        "where every run of both ends at the same success, else not shown. *Learns*: the median over all "
+        "seeds of the samples to 80% success (a seed that never gets there counts as later than any; "
+        "`never` where half of the seeds or more never do). *Verdict*: holds = faster and ends higher or "
+        "level; no difference = as fast and level; does not hold = ends lower, or slower (or as fast) without "
+        "ending higher; else not shown. "
+        "With one seed a side the interval is the point itself: read those rows as one trial each.",
+        "",
+        "| task | reward X | seeds X / Y | at samples | final X / Y | P(X > Y) [95% CI] "
+        "| 80%: seeds, median X / Y | ends | learns | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in claims:
+        fx, fy = c.final
+        lines.append(
+            f"| {c.task} | {REWARD_LABEL.get(c.reward, c.reward)} | {len(fx)} / {len(fy)} | "
+            f"{_fmt_samples(c.samples)} | {fx.mean():.2f} / {fy.mean():.2f} | {c.p:.2f} [{c.lo:.2f}, {c.hi:.2f}] | "
+            f"{_reach_cell(c.reach[0])} / {_reach_cell(c.reach[1])} | {c.ends} | {c.learns} | **{c.verdict}** |"
+        )
     return lines
 
 
