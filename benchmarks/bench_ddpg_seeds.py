@@ -25,25 +25,7 @@ import torch
 
 from clipmotion.agents import DDPGAgent, DDPGConfig
 from clipmotion.agents.batched import BatchedDDPG, stack_batches
-from clipmotion.experiments.replay import ReplayBuffer
-from common import add_update_flags
-
-OBS_DIM, ACTION_DIM = 39, 4
-
-
-def filled_buffer(n: int, seed: int) -> ReplayBuffer:
-    rng = np.random.default_rng(seed)
-    buf = ReplayBuffer(n, OBS_DIM, ACTION_DIM)
-    buf.add(
-        obs=rng.normal(size=(n, OBS_DIM)),
-        action=rng.uniform(-1, 1, (n, ACTION_DIM)),
-        next_obs=rng.normal(size=(n, OBS_DIM)),
-        env_reward=rng.random(n),
-        reward=rng.random(n),
-        terminated=np.zeros(n, bool),
-        truncated=np.zeros(n, bool),
-    )
-    return buf
+from common import ACTION_DIM, OBS_DIM, add_update_flags, filled_buffer
 
 
 def runners(args: argparse.Namespace) -> dict[str, Callable[[int], None]]:

@@ -31,11 +31,7 @@ import numpy as np
 import torch
 
 from clipmotion.agents import DDPGAgent, DDPGConfig
-from clipmotion.experiments.replay import ReplayBuffer
-from common import add_update_flags
-
-OBS_DIM, ACTION_DIM = 39, 4
-
+from common import ACTION_DIM, OBS_DIM, add_update_flags, filled_buffer
 
 VARIANTS = {
     "fp32": {},
@@ -50,18 +46,8 @@ VARIANTS = {
 def ours(args: argparse.Namespace, variant: str = "fp32") -> Callable[[int], None]:
     cfg = DDPGConfig(hidden_dim=args.hidden, actor_depth=args.depth, critic_depth=args.depth, **VARIANTS[variant])
     agent = DDPGAgent(OBS_DIM, ACTION_DIM, cfg, seed=0)
-    buf = ReplayBuffer(args.buffer, OBS_DIM, ACTION_DIM)
-    rng = np.random.default_rng(0)
-    n = args.buffer
-    buf.add(
-        obs=rng.normal(size=(n, OBS_DIM)),
-        action=rng.uniform(-1, 1, (n, ACTION_DIM)),
-        next_obs=rng.normal(size=(n, OBS_DIM)),
-        env_reward=rng.random(n),
-        reward=rng.random(n),
-        terminated=np.zeros(n, bool),
-        truncated=np.zeros(n, bool),
-    )
+    buf = filled_buffer(args.buffer, seed=0)
+    rng = np.random.default_rng(1)
 
     def run(k: int) -> None:
         for _ in range(k):

@@ -10,6 +10,29 @@ from collections.abc import Callable
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+OBS_DIM, ACTION_DIM = 39, 4
+"""The agent benchmarks' state and action sizes (Metaworld's)."""
+
+
+def filled_buffer(n: int, seed: int):  # noqa: ANN201 - a ReplayBuffer; imported late (MUJOCO_GL first)
+    """A replay buffer of ``n`` random transitions (never done), for timing updates."""
+    import numpy as np
+
+    from clipmotion.experiments.replay import ReplayBuffer
+
+    rng = np.random.default_rng(seed)
+    buf = ReplayBuffer(n, OBS_DIM, ACTION_DIM)
+    buf.add(
+        obs=rng.normal(size=(n, OBS_DIM)),
+        action=rng.uniform(-1, 1, (n, ACTION_DIM)),
+        next_obs=rng.normal(size=(n, OBS_DIM)),
+        env_reward=rng.random(n),
+        reward=rng.random(n),
+        terminated=np.zeros(n, bool),
+        truncated=np.zeros(n, bool),
+    )
+    return buf
+
 
 def median_time(fn: Callable[[], object], repeats: int) -> float:
     """Median wall time of ``fn()`` in seconds over ``repeats`` calls."""
