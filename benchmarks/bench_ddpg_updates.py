@@ -121,7 +121,9 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_update_flags(p, repeats=5, updates=200)
     p.add_argument(
-        "--variants", default="fp32,bf16,compiled,bf16+compiled", help=f"ours, comma-separated: {', '.join(VARIANTS)}"
+        "--variants",
+        default="fp32,fused,bf16,compiled,bf16+compiled",
+        help=f"ours, comma-separated: {', '.join(VARIANTS)}",
     )
     p.add_argument("--no-sb3", action="store_true", help="ours only (no ratios)")
     p.add_argument("--profile", action="store_true", help="print ms per update by op group instead")
