@@ -39,8 +39,9 @@ import torch
 from torch import Tensor
 
 _SOURCE = "layer_norm_silu.c"
-# No -ffast-math: it would link crtfastmath, which turns on flush-to-zero for the whole process.
-# Reassociation (vectorised sums) and errno-free rint are all the loops need.
+# No -ffast-math: GCC before 13 links crtfastmath into a shared library built with it, which
+# turns on flush-to-zero for the whole process that loads it. Reassociation (vectorised sums)
+# and errno-free rint are all the loops need.
 _FLAGS = [
     "-O3", "-march=native", "-mprefer-vector-width=512", "-fno-math-errno", "-fno-trapping-math",
     "-fno-signed-zeros", "-fassociative-math", "-fPIC", "-shared",
@@ -60,6 +61,7 @@ def _cpu_id() -> str:
 
 
 def cache_dir() -> Path:
+    """Where built kernels are kept: ``$XDG_CACHE_HOME/clipmotion/kernels`` (``~/.cache`` by default)."""
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "clipmotion" / "kernels"
 
