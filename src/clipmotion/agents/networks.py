@@ -46,16 +46,17 @@ class Layers(nn.Sequential):
     fused: bool = False
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.fused or torch.compiler.is_compiling():
+            return super().forward(x)  # exactly nn.Sequential
         mods = list(self)
         i = 0
         while i < len(mods):
-            norm = mods[i]
-            pair = i + 1 < len(mods) and isinstance(norm, nn.LayerNorm | EnsembleLayerNorm)
-            if pair and self.fused and isinstance(mods[i + 1], nn.SiLU) and not torch.compiler.is_compiling():
-                x = fused_kernel.layer_norm_silu(x, norm.weight, norm.bias, norm.eps)
+            m, after = mods[i], mods[i + 1] if i + 1 < len(mods) else None
+            if isinstance(m, nn.LayerNorm | EnsembleLayerNorm) and isinstance(after, nn.SiLU):
+                x = fused_kernel.layer_norm_silu(x, m.weight, m.bias, m.eps)
                 i += 2
             else:
-                x = norm(x)
+                x = m(x)
                 i += 1
         return x
 
