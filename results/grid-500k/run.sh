@@ -10,7 +10,7 @@
 # last checkpoint) and resumed: up to 100K samples a 100K ring and "keep everything" hold
 # the same transitions, so the result equals a trial trained to 500K from the start. Else
 # the trial starts from nothing with the same --train. The finished trial's config.json +
-# metrics.csv is committed at once (results/commit-trial.sh).
+# metrics.csv is committed at once (results/commit-trial.sh), and REPORT.md with it (report.sh).
 #
 # Usage: results/grid-500k/run.sh TASK REWARD SEED [STEPS]
 set -eu
@@ -33,4 +33,8 @@ if [ ! -e "$to" ]; then
 fi
 "$CM" grid --tasks "$TASK" --rewards "$REWARD" --seeds "$SEED" --steps "$STEPS" --eval-every 10000 \
   --out "$OUT" --train "$T"
-results/commit-trial.sh "results/grid-500k: $TASK $REWARD seed $SEED at $STEPS samples" "$to" "$OUT/grid.json"
+# commit the trial, then REPORT.md from the committed trials, under one lock: with a worker per
+# core the last one to finish always regenerates the report after every trial commit, so that
+# main's REPORT.md matches main's trials (tests/test_results_reports.py) whenever a session stops
+flock /tmp/clipmotion-grid-500k.lock sh -c 'results/commit-trial.sh "$1" "$2" "$3" && results/grid-500k/report.sh --commit' \
+  _ "results/grid-500k: $TASK $REWARD seed $SEED at $STEPS samples" "$to" "$OUT/grid.json"
