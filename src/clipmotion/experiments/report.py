@@ -312,6 +312,12 @@ def samples_to_reach(points: np.ndarray, means: np.ndarray, threshold: float = T
     return int(points[hit[0]]) if hit.size else None
 
 
+def median_reach(reach: Sequence[int | None]) -> float:
+    """Median over all seeds of the samples at which each first reached 80% success; a seed
+    that never did counts as later than any (inf), so it is inf when half of them or more never did."""
+    return float(np.median([np.inf if r is None else r for r in reach]))
+
+
 @dataclass(frozen=True)
 class GroupStats:
     task: str
@@ -332,7 +338,7 @@ class GroupStats:
         """``"2/3 seeds; median 60K"``: seeds that never get there count (as later than any
         evaluation), so the median is ``> budget`` when half of the seeds or more never do."""
         hits = [r for r in self.reach if r is not None]
-        median = float(np.median([np.inf if r is None else r for r in self.reach]))
+        median = median_reach(self.reach)
         at = _fmt_samples(int(median)) if math.isfinite(median) else f"> {_fmt_samples(self.final_samples)}"
         return f"{len(hits)}/{len(self.reach)} seeds; median {at}"
 
@@ -604,10 +610,6 @@ class TaskClaim:
     reach: tuple[list[int | None], list[int | None]]
     """Per seed, the samples at which it first reached 80% success (None: never, within ``samples``)."""
 
-    @staticmethod
-    def _median(reach: list[int | None]) -> float:
-        return float(np.median([np.inf if r is None else r for r in reach]))
-
     @property
     def ends(self) -> str:
         """"higher"/"lower" where the interval of P excludes 0.5; "level" where every run of both
@@ -622,7 +624,7 @@ class TaskClaim:
     @property
     def learns(self) -> str:
         """Median samples to 80% over all seeds (a seed that never gets there counts as later than any)."""
-        x, y = self._median(self.reach[0]), self._median(self.reach[1])
+        x, y = median_reach(self.reach[0]), median_reach(self.reach[1])
         if math.isinf(x) and math.isinf(y):
             return "neither reaches 80%"
         return "faster" if x < y else "slower" if x > y else "as fast"
@@ -645,7 +647,8 @@ def task_claims(
 ) -> list[TaskClaim]:
     """A :class:`TaskClaim` for every (task, reward) that the baseline ran too."""
     out = []
-    for task, reward in sorted(groups, key=lambda k: (k[0], _order({r for _, r in groups}).index(k[1]))):
+    order = _order({r for _, r in groups})
+    for task, reward in sorted(groups, key=lambda k: (k[0], order.index(k[1]))):
         if reward == baseline or (task, baseline) not in groups:
             continue
         gx, gy = groups[(task, reward)], groups[(task, baseline)]
@@ -909,7 +912,7 @@ def _improvement_lines(gains: list[Improvement], baseline: str = "default") -> l
 
 def _reach_cell(reach: list[int | None]) -> str:
     hits = sum(r is not None for r in reach)
-    median = TaskClaim._median(reach)
+    median = median_reach(reach)
     return f"{hits}/{len(reach)}, {_fmt_samples(int(median)) if math.isfinite(median) else 'never'}"
 
 
