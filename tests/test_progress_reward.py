@@ -11,11 +11,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from clipmotion.cli.train import option_value
 from clipmotion.data.policies import ExpertPolicy
 from clipmotion.envs import MotionReward, make_env
 from clipmotion.envs.wrappers import StageObservation
-from clipmotion.rewards import ProgressReward, StageTracker, Transitions, make_reward
+from clipmotion.rewards import ProgressReward, StageTracker, Transitions, make_reward, option_value
 from clipmotion.tasks import PAPER_TASKS, load_task
 
 PERIOD = 20

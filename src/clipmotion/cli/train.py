@@ -11,6 +11,7 @@ from clipmotion.agents import DDPGConfig
 from clipmotion.cli.config_flags import add_config_flags, config_values
 from clipmotion.experiments.sampling import BACKENDS
 from clipmotion.experiments.trainer import TrainConfig, Trainer
+from clipmotion.rewards import option_value
 
 _AGENT_FLAGS = {f.name: f.type for f in fields(DDPGConfig)}
 _NOT_FLAGS = ("reward_options", "agent")
@@ -23,16 +24,6 @@ def _option(text: str) -> tuple[str, str]:
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"reward option must be KEY=VALUE, got {text!r}")
     return key, value
-
-
-def option_value(text: str) -> Any:
-    """A ``--reward-option`` value as the reward would get it from Python: JSON where it reads as
-    JSON (``0.1``, ``500``, ``true``, ``[1, 2]``), else the text itself (``model=pp.safetensors``).
-    The one place command-line strings become values; the rewards take typed options only."""
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
 
 
 def register(sub: argparse._SubParsersAction) -> None:

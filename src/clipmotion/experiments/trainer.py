@@ -34,7 +34,7 @@ from clipmotion.experiments.replay import ReplayBuffer
 from clipmotion.experiments.rewards import build_reward, observes_stage
 from clipmotion.experiments.run_dir import REPLAY, CheckpointError, RunDir, load_checkpoint, read_checkpoint_file
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
-from clipmotion.rewards import RewardModel, counterfactual_lanes, stage_dim
+from clipmotion.rewards import RewardModel, counterfactual_lanes, option_value, stage_dim
 from clipmotion.seeds import eval_seed, replay_rng
 from clipmotion.tasks import TaskSpec, load_task
 
@@ -146,6 +146,11 @@ class TrainConfig:
             raise ValueError(f"unknown TrainConfig field(s) {sorted(unknown)}; known: {', '.join(sorted(known))}")
         data = dict(data)
         data["agent"] = DDPGConfig.from_dict(data.get("agent", {}))
+        # runs written before reward options were stored typed hold the command line's text
+        # ("grip_gated": "true"): read those values as the command line now does
+        options = data.get("reward_options", {})
+        if isinstance(options, dict):
+            data["reward_options"] = {k: option_value(v) if isinstance(v, str) else v for k, v in options.items()}
         return cls(**data)
 
 

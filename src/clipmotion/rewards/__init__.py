@@ -6,6 +6,7 @@ from clipmotion.rewards.base import (
     Transitions,
     known_rewards,
     make_reward,
+    option_value,
     register_reward,
 )
 from clipmotion.rewards.env_reward import EnvReward
@@ -32,6 +33,7 @@ __all__ = [
     "known_rewards",
     "make_reward",
     "episode_rewards",
+    "option_value",
     "register_reward",
     "stage_dim",
 ]

@@ -14,6 +14,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
+import json
+
 import numpy as np
 
 from clipmotion.tasks import TaskSpec
@@ -73,6 +75,18 @@ def register_reward(name: str, factory: RewardFactory) -> None:
 
 def known_rewards() -> list[str]:
     return sorted(_REGISTRY)
+
+
+def option_value(text: str) -> Any:
+    """A reward option given as text (``--reward-option KEY=VALUE``, or a run's ``config.json``
+    written before options were stored typed) as the reward would get it from Python: JSON
+    where it reads as JSON (``0.1``, ``500``, ``true``, ``[1, 2]``), else the text itself
+    (``model=pp.safetensors``). The one place text becomes option values; the rewards take
+    typed options only."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
 
 
 def make_reward(name: str, task: TaskSpec, **options: Any) -> RewardModel:
