@@ -41,8 +41,10 @@ def trace(run: Path, episodes: int, steps: int) -> list[str]:
         psi = psi_model.progress(scene, stage)
         first = [int(np.argmax(stage >= k)) if (stage >= k).any() else None for k in range(task.n + 1)]
         reached = ", ".join(f"{names[k]} at {t}" for k, t in enumerate(first) if k and t is not None)
-        lines += [f"episode {i} (seed {i}): success {bool(ep.episode.success.any())}; reached {reached or 'nothing'}", ""]
-        lines += ["| step | stage (next motion) | gripper → next object (m) | openness | psi |", "|---|---|---|---|---|"]
+        success = bool(ep.episode.success.any())
+        lines += [f"episode {i} (seed {i}): success {success}; reached {reached or 'nothing'}", ""]
+        lines += ["| step | stage (next motion) | gripper → next object (m) | openness | psi |"]
+        lines += ["|---|---|---|---|---|"]
         for t in (t for t in SAMPLED if t < len(obs)):
             k = int(stage[t])
             motion = task.motions[min(k, len(task.motions) - 1)]

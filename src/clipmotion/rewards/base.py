@@ -11,10 +11,9 @@ The gymnasium wrapper, the dataset labeller, the trainer and the report all go t
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from typing import Any, NamedTuple, Protocol, runtime_checkable
-
-import json
 
 import numpy as np
 
