@@ -5,8 +5,9 @@ few evaluation-length episodes (the seeds `clipmotion label` uses) and print, pe
 the step at which each stage of the task's reward machine was first reached, and a few
 sampled steps with the stage, the gripper's distance to the next motion's object, the
 gripper's openness and motion-progress's within-stage term psi (how far the next motion
-has got, in [0, 1]). It reads the stage from the state labeller's labels, so it works for
-any reward the agent was trained on.
+has got, in [0, 1]; computed with the run's reward options where it trained on
+motion-progress). It reads the stage from the state labeller's labels, so it works for any
+reward the agent was trained on.
 
 Usage: python results/stage-trace.py OUT.md RUN_DIR... [--episodes 3] [--steps 500]
 """
@@ -21,6 +22,7 @@ import numpy as np
 
 import clipmotion.experiments.agent_policy  # noqa: F401  (registers agent:RUN_DIR policies)
 from clipmotion.data.labelling import label_episodes
+from clipmotion.experiments.trainer import TrainConfig
 from clipmotion.motions.predicates import distance
 from clipmotion.rewards import StageTracker
 from clipmotion.rewards.progress import ProgressReward
@@ -30,8 +32,11 @@ SAMPLED = (0, 10, 20, 50, 100, 250, 499)
 
 
 def trace(run: Path, episodes: int, steps: int) -> list[str]:
-    task = load_task(json.loads((run / "config.json").read_text())["task"])
-    tracker, psi_model = StageTracker(task), ProgressReward(task)
+    config = TrainConfig.from_dict(json.loads((run / "config.json").read_text()))
+    task = load_task(config.task)
+    # psi as the run's own reward computes it (its options, e.g. grip_gated), else plain motion-progress's
+    options = config.reward_options if config.reward == ProgressReward.name else {}
+    tracker, psi_model = StageTracker(task), ProgressReward(task, **options)
     names = ["start", *task.motion_names, "goal"]
     lines = [f"## {run}", ""]
     for i, ep in enumerate(label_episodes(task, f"agent:{run}", episodes, 0, steps, "motion-progress")):
