@@ -44,6 +44,8 @@ def trace(run: Path, episodes: int, steps: int) -> list[str]:
         stage = tracker.stages(ep.labels)
         scene = task.scene(obs)
         psi = psi_model.progress(scene, stage)
+        # the gripper's distance to each motion's object at every step, once per episode
+        grip_distance = {m.object: distance(scene.gripper, scene.grip_points[m.object]) for m in task.motions}
         first = [int(np.argmax(stage >= k)) if (stage >= k).any() else None for k in range(task.n + 1)]
         reached = ", ".join(f"{names[k]} at {t}" for k, t in enumerate(first) if k and t is not None)
         success = bool(ep.episode.success.any())
@@ -53,7 +55,7 @@ def trace(run: Path, episodes: int, steps: int) -> list[str]:
         for t in (t for t in SAMPLED if t < len(obs)):
             k = int(stage[t])
             motion = task.motions[min(k, len(task.motions) - 1)]
-            d = float(distance(scene.gripper[t : t + 1], scene.grip_points[motion.object][t : t + 1])[0])
+            d = float(grip_distance[motion.object][t])
             nxt = names[k + 1] if k < task.n else "hold the goal"
             lines.append(f"| {t} | {k} ({nxt}) | {d:.3f} | {scene.openness[t]:.2f} | {psi[t]:.2f} |")
         lines.append("")

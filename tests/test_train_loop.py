@@ -46,7 +46,6 @@ def fill(buf: ReplayBuffer, n: int, reward_model, seed: int = 0) -> np.ndarray:
     )  # fmt: skip
 
 
-
 def test_stored_text_options_are_read_as_the_command_line_reads_them():
     # runs written before reward options were stored typed hold the command line's text; the
     # committed grip_gated trials are such runs, and must still resume, evaluate and label
@@ -58,6 +57,7 @@ def test_stored_text_options_are_read_as_the_command_line_reads_them():
     assert build_reward(config.reward, load_task(config.task), config.reward_options).grip_gated is True
     mixed = tiny_config(reward_options={"scale": "0.1", "model": "pp.safetensors", "goal_reward": 2.0}).to_dict()
     assert TrainConfig.from_dict(mixed).reward_options == {"scale": 0.1, "model": "pp.safetensors", "goal_reward": 2.0}
+
 
 def test_replay_buffer_rewards_come_from_the_reward_interface_and_relabel(tmp_path: Path) -> None:
     task = load_task(TASK)
