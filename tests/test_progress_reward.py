@@ -91,13 +91,13 @@ def random_scene_states(task_name: str, rng: np.random.Generator, length: int) -
     return base
 
 
-@pytest.mark.parametrize("gated", [False, True])
+@pytest.mark.parametrize("options", [{}, {"grip_gated": True}, {"grasp_closing": False}])
 @pytest.mark.parametrize("task_name", PAPER_TASKS)
-def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str, gated: bool) -> None:
+def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str, options: dict) -> None:
     task = load_task(task_name)
     rng = np.random.default_rng(7)
-    exact = ProgressReward(task, grip_gated=gated)
-    discounted = ProgressReward(task, discount=0.99, grip_gated=gated)
+    exact = ProgressReward(task, **options)
+    discounted = ProgressReward(task, discount=0.99, **options)
     tracker = exact.tracker
     for _ in range(50):
         length = int(rng.integers(2, 12))
@@ -146,6 +146,39 @@ def test_grip_gated_pays_closing_and_the_goal_only_with_the_gripper_at_the_puck(
     for bad in ("wide", "0.1"):
         with pytest.raises(ValueError, match="motion-progress option 'scale' must be a finite number"):
             make_reward("motion-progress", task, scale=bad)
+
+
+def test_without_grasp_closing_closing_pays_nothing_and_grasping_pays_the_stage() -> None:
+    task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
+    plain, open_only = ProgressReward(task), ProgressReward(task, grasp_closing=False)
+    raw = np.zeros((4, task.obs_dim))
+    raw[:, 4:7] = [0.0, 0.6, 0.02]  # the puck
+    raw[:, 36:39] = [0.1, 0.8, 0.2]  # the goal
+    offset = np.asarray(task.gripper.offset)
+    at_puck, far = raw[0, 4:7] - offset, raw[0, 4:7] - offset + [0.0, 0.0, 0.5]
+    raw[:, :3] = [at_puck, far, at_puck, far]
+    raw[:, 3] = [0.3, 0.3, 1.0, 1.0]  # closed on nothing, closed on nothing, open, open
+    scene = task.scene(raw)
+    far_c = np.exp(-0.5 / plain.scale)
+    # grasp next (stage 1): the plain term pays closing anywhere; without it only the gripper's closeness counts
+    np.testing.assert_allclose(plain.progress(scene, np.full(4, 1)), [0.85, 0.5 * far_c + 0.35, 0.5, 0.5 * far_c])
+    np.testing.assert_allclose(open_only.progress(scene, np.full(4, 1)), [1.0, far_c, 1.0, far_c])
+    # every other stage is as before
+    for stage in (0, 2, 3, 4):
+        stages = np.full(4, stage)
+        np.testing.assert_allclose(open_only.progress(scene, stages), plain.progress(scene, stages))
+    # closing far from the puck, in the grasp stage, earns nothing (the plain term pays it ½ of the closing)
+    aug = open_only.tracker.augment(raw[[3, 1]], np.array([1, 1]))  # open far -> closed far
+    assert open_only.rewards(Transitions(aug[:1], aug[1:]))[0] == pytest.approx(0.0, abs=1e-6)
+    assert plain.rewards(Transitions(aug[:1], aug[1:]))[0] == pytest.approx(0.35, abs=1e-6)
+    # grasping at the puck reaches the same potential as before, so it pays what the closing term paid before too
+    grasped = open_only.tracker.augment(raw[[2, 0]], np.array([1, 2]))  # open at the puck -> closing on it
+    paid, paid_plain = (m.rewards(Transitions(grasped[:1], grasped[1:]))[0] for m in (open_only, plain))
+    assert paid > 0 and paid == pytest.approx(paid_plain - 0.5, abs=1e-6)  # ψ before it: 1 (at the puck) vs ½
+    with pytest.raises(ValueError, match="'grasp_closing' must be true or false"):
+        ProgressReward(task, grasp_closing="no")
+    from_cli = make_reward("motion-progress", task, grasp_closing=option_value("false"))
+    assert from_cli.grasp_closing is False
 
 
 def test_stage_is_the_running_maximum_of_the_labels_and_motion_reward_matches_the_batch() -> None:

@@ -126,7 +126,8 @@ class ProgressReward:
 
     Options: ``discount`` γ of the shaping (1 by default, see below), ``goal_reward`` g
     paid on every goal step, ``stage_value`` w of one stage, ``scale`` σ (metres) of
-    the closeness ``exp(−d/σ)``, and ``grip_gated`` (false by default).
+    the closeness ``exp(−d/σ)``, ``grip_gated`` (false by default) and ``grasp_closing``
+    (true by default).
 
     ``grip_gated``: the grasp and object motions' ψ (and, after a last object motion, the
     goal-next stage's) become ``c_grip · (½ + ½·term)`` instead of ``½·c_grip + ½·term``,
@@ -137,6 +138,15 @@ class ProgressReward:
     step of moving the puck and then leave it (ψ there was the puck's closeness to the
     goal alone, the gripper anywhere). ψ stays a function of the state and the stage in
     [0, 1], so everything below holds for it too.
+
+    ``grasp_closing=false``: the grasp stage's ψ is the gripper's closeness to the object
+    alone (what reach's was), so closing the gripper pays nothing by itself; grasping is
+    paid by the stage it reaches (``w``). Why: with the closing term, closing *anywhere*
+    raises ψ at once (by up to ½, or up to ½·c_grip with ``grip_gated``), and opening again
+    costs exactly that, so an agent that closed early sits in a closed-on-nothing local
+    optimum. The failing ``pick-place`` agents of ``results/grid-500k`` and
+    ``results/grip-gated-500k`` do that: they hold the gripper command at +1 from the first
+    steps and never reach the grasp stage (``results/gripper-probe.py``).
 
     Why ``γ = 1`` and not the agent's 0.99: with the agent's γ the shaping changes no
     advantage at all (Ng et al.), so once the critic has converged it gives a policy that
@@ -158,6 +168,7 @@ class ProgressReward:
         stage_value: float = 1.0,
         scale: float = 0.15,
         grip_gated: bool = False,
+        grasp_closing: bool = True,
     ) -> None:
         for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
                                 ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9)):  # fmt: skip
@@ -165,14 +176,15 @@ class ProgressReward:
                 raise ValueError(f"motion-progress option {key!r} must be a finite number >= {low}, got {value!r}")
         if discount > 1:
             raise ValueError(f"motion-progress option 'discount' must be <= 1, got {discount!r}")
-        if not isinstance(grip_gated, bool):
-            raise ValueError(f"motion-progress option 'grip_gated' must be true or false, got {grip_gated!r}")
+        for key, flag in (("grip_gated", grip_gated), ("grasp_closing", grasp_closing)):
+            if not isinstance(flag, bool):
+                raise ValueError(f"motion-progress option {key!r} must be true or false, got {flag!r}")
         self.task = task
         self.tracker = StageTracker(task)
         self.labeller = self.tracker.labeller
         self.discount, self.goal_reward = float(discount), float(goal_reward)
         self.stage_value, self.scale = float(stage_value), float(scale)
-        self.grip_gated = grip_gated
+        self.grip_gated, self.grasp_closing = grip_gated, grasp_closing
 
     @property
     def stage_dim(self) -> int:
@@ -195,6 +207,8 @@ class ProgressReward:
             grip = _closeness(distance(scene.gripper[rows], scene.grip_points[motion.object][rows]), c)
             if motion.kind in _GRIPPER_KINDS:
                 psi[rows] = grip
+            elif motion.kind == "grasp" and not self.grasp_closing:
+                psi[rows] = grip  # grasping is paid by the stage it reaches, closing anywhere by nothing
             elif motion.kind == "grasp":
                 psi[rows] = self._with_grip(grip, 1.0 - np.clip(scene.openness[rows], 0.0, 1.0))
             elif motion.kind in _OBJECT_KINDS:
