@@ -17,3 +17,4 @@ done
 "$CM" report $OUT --out $OUT --split reward_options.grip_gated --baseline default
 results/motion-fractions.sh $OUT/motion-fractions.md $OUT/runs/*/*/seed*
 PYTHONPATH=${PYTHONPATH:-src} "$PY" results/stage-trace.py $OUT/stage-trace.md $OUT/runs/*/*/seed*
+PYTHONPATH=${PYTHONPATH:-src} "$PY" results/gripper-probe.py $OUT/gripper-probe.md $OUT/runs/*/*/seed*
