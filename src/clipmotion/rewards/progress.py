@@ -146,7 +146,10 @@ class ProgressReward:
     costs exactly that, so an agent that closed early sits in a closed-on-nothing local
     optimum. The failing ``pick-place`` agents of ``results/grid-500k`` and
     ``results/grip-gated-500k`` do that: they hold the gripper command at +1 from the first
-    steps and never reach the grasp stage (``results/gripper-probe.py``).
+    steps and never reach the grasp stage (``results/gripper-probe.py``). Measured in
+    ``results/grasp-closing-500k`` (pick-place, 3 seeds, 300K): no clear gain, and one seed
+    still holds its gripper shut without the term, so that failure is also the gripper's
+    exploration (before grasp no term depends on it). Off by default.
 
     Why ``γ = 1`` and not the agent's 0.99: with the agent's γ the shaping changes no
     advantage at all (Ng et al.), so once the critic has converged it gives a policy that
