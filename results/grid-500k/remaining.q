@@ -1,4 +1,3 @@
-button-press-v3 motion-state 1 30
 button-press-v3 motion-state 2 30
 window-close-v3 motion-state 0 30
 window-close-v3 motion-state 1 30
