@@ -116,16 +116,23 @@ def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_
         assert shaping_d.sum() <= 1e-5  # γ < 1: Φ ≥ 0, so a loop's shaping sums to ≤ 0
 
 
-def test_grip_gated_pays_closing_and_the_goal_only_with_the_gripper_at_the_puck() -> None:
-    task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
-    plain, gated = ProgressReward(task), ProgressReward(task, grip_gated=True)
+def pick_place_gripper_states(task, openness: list[float]) -> np.ndarray:
+    """Four pick-place states with the puck on the table and the goal in the air: the gripper at
+    the puck, 0.5 m above it, at the puck, above it again, with the given ``openness``."""
     raw = np.zeros((4, task.obs_dim))
     raw[:, 4:7] = [0.0, 0.6, 0.02]  # the puck
     raw[:, 36:39] = [0.1, 0.8, 0.2]  # the goal
     offset = np.asarray(task.gripper.offset)
     at_puck, far = raw[0, 4:7] - offset, raw[0, 4:7] - offset + [0.0, 0.0, 0.5]
     raw[:, :3] = [at_puck, far, at_puck, far]
-    raw[:, 3] = [0.0, 0.0, 1.0, 1.0]  # closed, closed, open, open
+    raw[:, 3] = openness
+    return raw
+
+
+def test_grip_gated_pays_closing_and_the_goal_only_with_the_gripper_at_the_puck() -> None:
+    task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
+    plain, gated = ProgressReward(task), ProgressReward(task, grip_gated=True)
+    raw = pick_place_gripper_states(task, [0.0, 0.0, 1.0, 1.0])  # closed, closed, open, open
     grasp_next = plain.progress(task.scene(raw), np.full(4, 1))
     grasp_gated = gated.progress(task.scene(raw), np.full(4, 1))
     far_c = np.exp(-0.5 / plain.scale)
@@ -151,13 +158,7 @@ def test_grip_gated_pays_closing_and_the_goal_only_with_the_gripper_at_the_puck(
 def test_without_grasp_closing_closing_pays_nothing_and_grasping_pays_the_stage() -> None:
     task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
     plain, open_only = ProgressReward(task), ProgressReward(task, grasp_closing=False)
-    raw = np.zeros((4, task.obs_dim))
-    raw[:, 4:7] = [0.0, 0.6, 0.02]  # the puck
-    raw[:, 36:39] = [0.1, 0.8, 0.2]  # the goal
-    offset = np.asarray(task.gripper.offset)
-    at_puck, far = raw[0, 4:7] - offset, raw[0, 4:7] - offset + [0.0, 0.0, 0.5]
-    raw[:, :3] = [at_puck, far, at_puck, far]
-    raw[:, 3] = [0.3, 0.3, 1.0, 1.0]  # closed on nothing, closed on nothing, open, open
+    raw = pick_place_gripper_states(task, [0.3, 0.3, 1.0, 1.0])  # closed on nothing (twice), open, open
     scene = task.scene(raw)
     far_c = np.exp(-0.5 / plain.scale)
     # grasp next (stage 1): the plain term pays closing anywhere; without it only the gripper's closeness counts
