@@ -6,28 +6,18 @@
 # motion-progress and default trials (copied into baseline/runs by summarize.sh).
 # A trial of results/grip-gated-100k with its checkpoints (seed 0 at 300K, seed 1 at 100K) is
 # continued (results/continue-trial.sh; its stored option text "true" rewritten as JSON true,
-# the value the command line gives now); else the trial starts from nothing. Each finished
-# trial's config.json + metrics.csv is committed at once.
+# the value the command line gives now); else the trial starts from nothing. Training and the
+# commit of each finished trial's config.json + metrics.csv: results/option-trial.sh.
 # Usage: results/grip-gated-500k/run.sh TASK SEED [STEPS]
 set -eu
 TASK=$1; SEED=$2; STEPS=${3:-500000}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 RUN=results/grip-gated-500k/runs/$TASK/motion-progress/seed$SEED
 FROM=results/grip-gated-100k/runs/$TASK/motion-progress/seed$SEED
-CM=${CLIPMOTION:-$ROOT/.venv/bin/clipmotion}
 PY=${PYTHON:-$ROOT/.venv/bin/python}
 cd "$ROOT"
 if [ ! -e "$RUN" ] && [ -f "$FROM/checkpoints/latest" ]; then
   PYTHON=$PY results/continue-trial.sh "$FROM" "$RUN"
   "$PY" -c 'import json, sys; p = sys.argv[1]; c = json.load(open(p)); c["reward_options"]["grip_gated"] = True; json.dump(c, open(p, "w"), indent=1)' "$RUN/config.json"
 fi
-if [ -f "$RUN/config.json" ]; then
-  "$CM" train --resume "$RUN" --steps "$STEPS" --no-progress
-else
-  "$CM" train --task "$TASK" --reward motion-progress --reward-option grip_gated=true --steps "$STEPS" \
-    --seed "$SEED" --eval-every 10000 --eval-episodes 10 --updates-per-episode 25 --warmup 5000 \
-    --buffer-size 100000 --agent hidden_dim=128 --agent std_decay_samples=100000 --agent n_step=3 \
-    --out "$RUN" --no-progress
-fi
-flock /tmp/clipmotion-grip-gated-500k.lock results/commit-trial.sh \
-  "results/grip-gated-500k: $TASK motion-progress grip_gated seed $SEED at $STEPS samples" "$RUN"
+exec results/option-trial.sh results/grip-gated-500k grip_gated=true "$TASK" "$SEED" "$STEPS"
