@@ -17,11 +17,27 @@ from clipmotion.experiments.report.style import (
 )
 
 
-def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric: str) -> Path:
+def _pyplot():
+    """``matplotlib.pyplot`` on the file-only Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    """Write a figure as a PNG (110 dpi) and free it."""
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric: str) -> Path:
+    plt = _pyplot()
 
     tasks = sorted({s.task for s in stats})
     cols = min(3, len(tasks))
@@ -60,17 +76,11 @@ def plot_curves(stats: list[GroupStats], out: Path, anchors: Path | None, metric
     fig.legend(handles.values(), labels.values(), loc="lower center", ncol=2, fontsize=8, frameon=False)
     fig.suptitle(f"Success rate ({metric}): mean over seeds, 95% bootstrap interval")
     fig.tight_layout(rect=(0, 0.05 + 0.03 * math.ceil(len(labels) / 2), 1, 0.96))
-    path = out / "success_curves.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "success_curves.png")
 
 
 def plot_aggregate(aggs: list[Aggregate], out: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for i, a in enumerate(aggs):
@@ -86,17 +96,11 @@ def plot_aggregate(aggs: list[Aggregate], out: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    path = out / "aggregate_iqm.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "aggregate_iqm.png")
 
 
 def plot_profiles(profs: list[Profile], out: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     from rliable import plot_utils
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -117,7 +121,4 @@ def plot_profiles(profs: list[Profile], out: Path) -> Path:
     ax.set_title("Performance profiles at the last common evaluation (rliable)", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    path = out / "performance_profiles.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "performance_profiles.png")
