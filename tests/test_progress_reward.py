@@ -91,7 +91,7 @@ def random_scene_states(task_name: str, rng: np.random.Generator, length: int) -
     return base
 
 
-@pytest.mark.parametrize("options", [{}, {"grip_gated": True}, {"grasp_closing": False}])
+@pytest.mark.parametrize("options", [{}, {"grip_gated": True}, {"grasp_closing": False}, {"reach_open": True}])
 @pytest.mark.parametrize("task_name", PAPER_TASKS)
 def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str, options: dict) -> None:
     task = load_task(task_name)
@@ -180,6 +180,39 @@ def test_without_grasp_closing_closing_pays_nothing_and_grasping_pays_the_stage(
         ProgressReward(task, grasp_closing="no")
     from_cli = make_reward("motion-progress", task, grasp_closing=option_value("false"))
     assert from_cli.grasp_closing is False
+
+
+def test_reach_open_pays_an_open_gripper_while_reaching_and_only_before_a_grasp() -> None:
+    task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
+    plain, reach_open = ProgressReward(task), ProgressReward(task, reach_open=True)
+    raw = pick_place_gripper_states(task, [0.3, 0.3, 1.0, 1.0])  # closed at the puck, closed far, open, open
+    scene = task.scene(raw)
+    far_c = np.exp(-0.5 / plain.scale)
+    np.testing.assert_allclose(plain.progress(scene, np.zeros(4, int)), [1.0, far_c, 1.0, far_c])  # openness: nothing
+    np.testing.assert_allclose(reach_open.progress(scene, np.zeros(4, int)),
+                               [0.65, 0.5 * far_c + 0.15, 1.0, 0.5 * far_c + 0.5])  # fmt: skip
+    for stage in (1, 2, 3, 4):  # every later stage is as before
+        stages = np.full(4, stage)
+        np.testing.assert_allclose(reach_open.progress(scene, stages), plain.progress(scene, stages))
+    # closing the gripper far from the puck, while reaching, costs what opening it again pays back
+    closing = reach_open.tracker.augment(raw[[3, 1]], np.array([0, 0]))  # open far -> closed far
+    opening = closing[::-1]
+    cost, back = (reach_open.rewards(Transitions(t[:1], t[1:]))[0] for t in (closing, opening))
+    assert cost == pytest.approx(-0.35, abs=1e-6) and back == pytest.approx(0.35, abs=1e-6)
+    assert plain.rewards(Transitions(closing[:1], closing[1:]))[0] == pytest.approx(0.0, abs=1e-6)
+    # reaching the grasp stage with the gripper open still pays: w·(1 + ψ' − ψ) = 1 + ½ − 1
+    reached = reach_open.tracker.augment(raw[[2, 2]], np.array([0, 1]))
+    assert reach_open.rewards(Transitions(reached[:1], reached[1:]))[0] == pytest.approx(0.5, abs=1e-6)
+    # a reach that no grasp follows (drawer-open: reach, hook, pull) is paid as before
+    drawer = load_task("drawer-open-v3")
+    rng = np.random.default_rng(3)
+    states = random_scene_states("drawer-open-v3", rng, 20)
+    stages = rng.integers(0, drawer.n + 1, size=20)
+    np.testing.assert_allclose(ProgressReward(drawer, reach_open=True).progress(drawer.scene(states), stages),
+                               ProgressReward(drawer).progress(drawer.scene(states), stages))  # fmt: skip
+    with pytest.raises(ValueError, match="'reach_open' must be true or false"):
+        ProgressReward(task, reach_open=1)
+    assert make_reward("motion-progress", task, reach_open=option_value("true")).reach_open is True
 
 
 def test_stage_is_the_running_maximum_of_the_labels_and_motion_reward_matches_the_batch() -> None:

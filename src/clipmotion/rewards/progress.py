@@ -121,13 +121,18 @@ def _closeness(d: np.ndarray, scale: float) -> np.ndarray:
     return np.exp(-d / scale)
 
 
+def _grasps_next(motions: tuple | list, k: int, obj: str) -> bool:
+    """Whether the motion after motion ``k`` grasps ``obj``."""
+    return k + 1 < len(motions) and motions[k + 1].kind == "grasp" and motions[k + 1].object == obj
+
+
 class ProgressReward:
     """Stage progress plus a potential-based within-stage term; the goal pays per step.
 
     Options: ``discount`` γ of the shaping (1 by default, see below), ``goal_reward`` g
     paid on every goal step, ``stage_value`` w of one stage, ``scale`` σ (metres) of
-    the closeness ``exp(−d/σ)``, ``grip_gated`` (false by default) and ``grasp_closing``
-    (true by default).
+    the closeness ``exp(−d/σ)``, ``grip_gated`` (false by default), ``grasp_closing``
+    (true by default) and ``reach_open`` (false by default).
 
     ``grip_gated``: the grasp and object motions' ψ (and, after a last object motion, the
     goal-next stage's) become ``c_grip · (½ + ½·term)`` instead of ``½·c_grip + ½·term``,
@@ -151,6 +156,18 @@ class ProgressReward:
     still holds its gripper shut without the term, so that failure is also the gripper's
     exploration (before grasp no term depends on it). Off by default.
 
+    ``reach_open``: a reach whose next motion grasps the same object has
+    ``ψ = ½·c_grip + ½·openness`` (openness clipped to [0, 1], 1 = open) instead of
+    ``c_grip``: the gripper is to arrive open. Why: before the grasp stage no other term
+    depends on the gripper, so the actor's gripper output gets no gradient, drifts to a
+    bound and stays there under exploration noise of 0.1 — ``results/gripper-probe.py``
+    finds failing ``pick-place`` agents holding the command at +1 (closed) from the first
+    step, which can never grasp. With the term, closing before the object costs at once
+    what opening pays, so the critic learns what the gripper command does while reaching
+    (Metaworld's own pick-place reward pays an open gripper while caging, too). Still a
+    potential of state and stage: reaching the grasp stage pays ``w·(1 + ψ' − ψ)``, at
+    least ``w/2`` when the gripper arrives open. Off by default.
+
     Why ``γ = 1`` and not the agent's 0.99: with the agent's γ the shaping changes no
     advantage at all (Ng et al.), so once the critic has converged it gives a policy that
     has not yet found the goal no direction; its only help is transient. With ``γ = 1``,
@@ -172,6 +189,7 @@ class ProgressReward:
         scale: float = 0.15,
         grip_gated: bool = False,
         grasp_closing: bool = True,
+        reach_open: bool = False,
     ) -> None:
         for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
                                 ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9)):  # fmt: skip
@@ -179,7 +197,7 @@ class ProgressReward:
                 raise ValueError(f"motion-progress option {key!r} must be a finite number >= {low}, got {value!r}")
         if discount > 1:
             raise ValueError(f"motion-progress option 'discount' must be <= 1, got {discount!r}")
-        for key, flag in (("grip_gated", grip_gated), ("grasp_closing", grasp_closing)):
+        for key, flag in (("grip_gated", grip_gated), ("grasp_closing", grasp_closing), ("reach_open", reach_open)):
             if not isinstance(flag, bool):
                 raise ValueError(f"motion-progress option {key!r} must be true or false, got {flag!r}")
         self.task = task
@@ -187,7 +205,7 @@ class ProgressReward:
         self.labeller = self.tracker.labeller
         self.discount, self.goal_reward = float(discount), float(goal_reward)
         self.stage_value, self.scale = float(stage_value), float(scale)
-        self.grip_gated, self.grasp_closing = grip_gated, grasp_closing
+        self.grip_gated, self.grasp_closing, self.reach_open = grip_gated, grasp_closing, reach_open
 
     @property
     def stage_dim(self) -> int:
@@ -203,12 +221,15 @@ class ProgressReward:
         """``(B,)`` ψ: how far the label after each state's stage has got, in [0, 1]."""
         psi = np.zeros(len(stage))
         c = self.scale
-        for k, motion in enumerate(self.task.motions):  # motion k+1 is next at stage k
+        motions = self.task.motions
+        for k, motion in enumerate(motions):  # motion k+1 is next at stage k
             rows = stage == k
             if not rows.any():
                 continue
             grip = _closeness(distance(scene.gripper[rows], scene.grip_points[motion.object][rows]), c)
-            if motion.kind in _GRIPPER_KINDS:
+            if self.reach_open and motion.kind == "reach" and _grasps_next(motions, k, motion.object):
+                psi[rows] = 0.5 * grip + 0.5 * np.clip(scene.openness[rows], 0.0, 1.0)  # arrive open
+            elif motion.kind in _GRIPPER_KINDS:
                 psi[rows] = grip
             elif motion.kind == "grasp" and not self.grasp_closing:
                 psi[rows] = grip  # grasping is paid by the stage it reaches, closing anywhere by nothing
