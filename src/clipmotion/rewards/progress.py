@@ -166,7 +166,11 @@ class ProgressReward:
     what opening pays, so the critic learns what the gripper command does while reaching
     (Metaworld's own pick-place reward pays an open gripper while caging, too). Still a
     potential of state and stage: reaching the grasp stage pays ``w·(1 + ψ' − ψ)``, at
-    least ``w/2`` when the gripper arrives open. Off by default.
+    least ``w/2`` when the gripper arrives open. Measured in ``results/reach-open-500k``
+    (pick-place, 3 seeds, 500K): worse (0.33 against 0.67 without it); the failing seeds'
+    gripper command sits at exactly ±1 for whole episodes, the actor's tanh saturated, which
+    no reward term reaches (and a potential pays for closing once, not for staying closed).
+    Off by default.
 
     Why ``γ = 1`` and not the agent's 0.99: with the agent's γ the shaping changes no
     advantage at all (Ng et al.), so once the critic has converged it gives a policy that
