@@ -121,9 +121,12 @@ def _closeness(d: np.ndarray, scale: float) -> np.ndarray:
     return np.exp(-d / scale)
 
 
-def _grasps_next(motions: tuple | list, k: int, obj: str) -> bool:
-    """Whether the motion after motion ``k`` grasps ``obj``."""
-    return k + 1 < len(motions) and motions[k + 1].kind == "grasp" and motions[k + 1].object == obj
+def _reaches_before_a_grasp(motions: tuple | list) -> frozenset[int]:
+    """Indices ``k`` of the reach motions whose next motion grasps the same object."""
+    return frozenset(
+        k for k, (m, after) in enumerate(zip(motions[:-1], motions[1:], strict=True))
+        if m.kind == "reach" and after.kind == "grasp" and after.object == m.object
+    )  # fmt: skip
 
 
 class ProgressReward:
@@ -210,6 +213,8 @@ class ProgressReward:
         self.discount, self.goal_reward = float(discount), float(goal_reward)
         self.stage_value, self.scale = float(stage_value), float(scale)
         self.grip_gated, self.grasp_closing, self.reach_open = grip_gated, grasp_closing, reach_open
+        self._open_reaches = _reaches_before_a_grasp(task.motions) if reach_open else frozenset()
+        """Stages whose ψ counts the gripper's openness (``reach_open``)."""
 
     @property
     def stage_dim(self) -> int:
@@ -225,20 +230,20 @@ class ProgressReward:
         """``(B,)`` ψ: how far the label after each state's stage has got, in [0, 1]."""
         psi = np.zeros(len(stage))
         c = self.scale
-        motions = self.task.motions
-        for k, motion in enumerate(motions):  # motion k+1 is next at stage k
+        openness = np.clip(scene.openness, 0.0, 1.0)  # 1 = open
+        for k, motion in enumerate(self.task.motions):  # motion k+1 is next at stage k
             rows = stage == k
             if not rows.any():
                 continue
             grip = _closeness(distance(scene.gripper[rows], scene.grip_points[motion.object][rows]), c)
-            if self.reach_open and motion.kind == "reach" and _grasps_next(motions, k, motion.object):
-                psi[rows] = 0.5 * grip + 0.5 * np.clip(scene.openness[rows], 0.0, 1.0)  # arrive open
+            if k in self._open_reaches:
+                psi[rows] = 0.5 * grip + 0.5 * openness[rows]  # arrive open
             elif motion.kind in _GRIPPER_KINDS:
                 psi[rows] = grip
             elif motion.kind == "grasp" and not self.grasp_closing:
                 psi[rows] = grip  # grasping is paid by the stage it reaches, closing anywhere by nothing
             elif motion.kind == "grasp":
-                psi[rows] = self._with_grip(grip, 1.0 - np.clip(scene.openness[rows], 0.0, 1.0))
+                psi[rows] = self._with_grip(grip, 1.0 - openness[rows])
             elif motion.kind in _OBJECT_KINDS:
                 x, y = scene.positions[motion.object][rows], scene.positions[motion.target][rows]
                 psi[rows] = self._with_grip(grip, _closeness(distance(x, y), c))
