@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The report of a folder of motion-progress trials with one reward option (OUT/runs, made by
-# option-trial.sh) next to copies (config.json + metrics.csv) of results/grid-500k's plain
-# motion-progress and default trials of the same tasks, the same agent and seeds, split by the
-# option's FIELD (reward_options.KEY); then what every final agent of OUT/runs does (motion
+# The report of a folder of trials with one option (OUT/runs, made by option-trial.sh) next to
+# copies (config.json + metrics.csv) of results/grid-500k's trials without it, of the same tasks,
+# rewards (those in OUT/runs, and default), agent and seeds, split by the option's FIELD
+# (reward_options.KEY or agent.KEY); then what every final agent of OUT/runs does (motion
 # fractions, stage traces and the forced-close probe; they need the trials' git-ignored checkpoints).
 # Usage: results/option-summarize.sh OUT FIELD
 set -eu
@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 CM=${CLIPMOTION:-.venv/bin/clipmotion}
 PY=${PYTHON:-.venv/bin/python}
 for task in $(ls "$OUT/runs"); do
-  for reward in motion-progress default; do
+  for reward in $( (ls "$OUT/runs/$task"; echo default) | sort -u); do
     for run in results/grid-500k/runs/$task/$reward/seed*; do
       to=$OUT/baseline/runs/$task/$reward/$(basename "$run")
       mkdir -p "$to" && cp "$run/config.json" "$run/metrics.csv" "$to/"

@@ -76,6 +76,22 @@ def test_batched_updates_equal_separate_agents_over_hundreds_of_updates() -> Non
     )
 
 
+def test_batched_preact_l2_equals_separate_agents() -> None:
+    """The pre-tanh penalty acts per seed in the batched actor as in each agent's own."""
+    cfg = DDPGConfig(hidden_dim=32, feature_dim=8, lr=1e-3, preact_l2=0.05)
+    separate = [DDPGAgent(OBS, ACT, cfg, seed=s) for s in SEEDS]
+    batched = BatchedDDPG(OBS, ACT, cfg, seeds=SEEDS)
+    for step in range(20):
+        per_seed = seed_batches(len(SEEDS), seed=step)
+        expected = [agent.update(b, step) for agent, b in zip(separate, per_seed, strict=True)]
+        got = batched.update(stack_batches(per_seed), step)
+    for e, g in zip(expected, got, strict=True):
+        assert g["actor_loss"] == pytest.approx(e["actor_loss"], rel=1e-3, abs=1e-4)
+    for single, agent in zip(batched.split(), separate, strict=True):
+        for a, b in zip(agent_tensors(single), agent_tensors(agent), strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-4)
+
+
 def test_seeds_do_not_leak_into_each_other() -> None:
     """Seed 1's batches change only seed 1's results."""
     a, b = BatchedDDPG(OBS, ACT, CFG, seeds=SEEDS), BatchedDDPG(OBS, ACT, CFG, seeds=SEEDS)

@@ -79,6 +79,43 @@ def test_actor_loss_matches_hand_computed_values() -> None:
     assert loss.item() == pytest.approx(-0.15 + 2.75e-4, abs=1e-7)
 
 
+def test_preact_l2_adds_the_penalty_on_the_pre_tanh_outputs() -> None:
+    agent = DDPGAgent(2, 2, DDPGConfig(action_l2=1e-3, preact_l2=0.1), seed=0)
+    u = torch.tensor([[0.5, -2.0], [0.0, 1.0]])
+    agent.actor.net = Const(u)  # π(s) = tanh u
+    agent.critic = _SumCritic()
+    a = torch.tanh(u)
+    expected = -torch.minimum(a.sum(-1), 2 * a.sum(-1)).mean() + 1e-3 * a.pow(2).sum(-1).mean()
+    expected = expected + 0.1 * (0.25 + 4.0 + 0.0 + 1.0) / 2  # λᵤ · mean ‖u‖²
+    assert agent.actor_loss(torch.zeros(2, 3)).item() == pytest.approx(expected.item(), abs=1e-6)
+
+
+def test_preact_l2_pulls_a_saturated_actor_back_where_action_l2_cannot() -> None:
+    """At u = 6 (π = 0.99999) the gradient of Q and of λ‖a‖² through tanh is ~1e-5 of its size at
+    u = 0; the pre-tanh penalty's gradient is 2λᵤu whatever the saturation."""
+
+    def grad_of_bias(config: DDPGConfig) -> float:
+        agent = DDPGAgent(2, 1, config, seed=0)
+        layer = nn.Linear(3, 1)
+        nn.init.zeros_(layer.weight)
+        nn.init.constant_(layer.bias, 6.0)
+        agent.actor.net = layer
+        agent.critic = _SumCritic()
+        agent.actor_loss(torch.zeros(4, 3)).backward()
+        return layer.bias.grad.item()
+
+    plain = grad_of_bias(DDPGConfig(action_l2=1.0))
+    assert abs(plain) < 1e-3  # Q's pull (−1) and λ‖a‖²'s push (+2λa) both × (1 − tanh²6)
+    with_preact = grad_of_bias(DDPGConfig(action_l2=1.0, preact_l2=0.01))
+    assert with_preact == pytest.approx(plain + 2 * 0.01 * 6.0, rel=1e-4)
+
+
+class _SumCritic(nn.Module):  # Q1 = Σa, Q2 = 2Σa
+    def forward(self, feature: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        s = action.sum(-1)
+        return torch.stack([s, 2 * s])
+
+
 def test_encoder_gets_no_gradient_from_the_actor_loss() -> None:
     agent = DDPGAgent(6, 2, TINY, seed=0)
     batch = random_batch()
@@ -165,7 +202,7 @@ def test_noise_schedule_is_linear_then_constant() -> None:
 @pytest.mark.parametrize(
     "field, value",
     [("hidden_dim", 0), ("lr", 0.0), ("discount", 1.5), ("tau", 0.0), ("action_l2", -1.0), ("std_init", -0.1),
-     ("encoder_depth", 1.5), ("std_decay_samples", -1)],
+     ("preact_l2", -0.1), ("encoder_depth", 1.5), ("std_decay_samples", -1)],
 )  # fmt: skip
 def test_config_rejects_bad_values(field: str, value: float) -> None:
     with pytest.raises(ValueError, match=f"DDPGConfig.{field}"):

@@ -279,6 +279,16 @@ def test_split_and_baseline_errors_name_what_is_there(tmp_path):
         write_report(root, tmp_path / "out", baseline="fp32")
 
 
+def test_split_by_a_field_added_later_reads_its_old_value_from_runs_without_it(tmp_path):
+    root = tmp_path / "runs"
+    _with_agent(make_run(root / "old", "pick-place-v3", "default", 0, [0.1, 0.2, 0.3]), hidden_dim=128)
+    _with_agent(make_run(root / "new", "pick-place-v3", "default", 0, [0.1, 0.4, 0.6]), hidden_dim=128, preact_l2=0.01)
+    groups = load_groups(root, split=("agent.preact_l2",))
+    assert sorted(r for _, r in groups) == ["default (preact_l2=0.0)", "default (preact_l2=0.01)"]
+    with pytest.raises(ReportError, match=r"no field 'agent.n_step' to split by"):
+        load_groups(root, split=("agent.n_step",))  # its default changed: no guess
+
+
 def test_report_cli_parses_split_fields():
     from clipmotion.cli import build_parser
 

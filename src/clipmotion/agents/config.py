@@ -61,6 +61,13 @@ class DDPGConfig:
     """Polyak rate: θ̄ ← (1 − τ)·θ̄ + τ·θ after every update (DrQ-v2: 0.01)."""
     action_l2: float = 1e-3
     """λ of the actor loss −min(Q1, Q2) + λ·mean‖a‖² (the paper: 1e-3)."""
+    preact_l2: float = 0.0
+    """λᵤ of a penalty λᵤ·mean‖u‖² on the actor's pre-tanh outputs u (π(s) = tanh u), added to the
+    actor loss; 0 (the default, the paper's loss) leaves it out. Where |u| is large, tanh is flat and
+    the actor's gradient through it, (1 − tanh²u)·∂Q/∂a, vanishes: a policy that commands ±1.00 for
+    whole episodes (the failing pick-place agents' gripper, ``results/grid-500k/pick-place-gripper-probe.md``)
+    cannot be moved by Q any more. ``action_l2`` cannot pull it back either (its gradient has the same
+    factor); this penalty's gradient, 2λᵤu, grows with |u|. Not yet measured on learning curves."""
     std_init: float = 0.5
     """Exploration std at sample 0."""
     std_final: float = 0.1
@@ -91,6 +98,7 @@ class DDPGConfig:
         _in_range("discount", self.discount, 0.0, 1.0)
         _in_range("tau", self.tau, 0.0, 1.0, low_open=True)
         _in_range("action_l2", self.action_l2, 0.0, float("inf"))
+        _in_range("preact_l2", self.preact_l2, 0.0, float("inf"))
         _in_range("std_init", self.std_init, 0.0, float("inf"))
         _in_range("std_final", self.std_final, 0.0, float("inf"))
         _in_range("target_noise_clip", self.target_noise_clip, 0.0, float("inf"))

@@ -178,12 +178,21 @@ class DDPGAgent:
         return loss, q, y, feature
 
     def actor_loss(self, feature: torch.Tensor) -> torch.Tensor:
-        """``−mean min(Q1, Q2)(s, π(s)) + λ · mean ‖π(s)‖²`` on *detached* features (``()`` or ``(N,)``)."""
+        """``−mean min(Q1, Q2)(s, π(s)) + λ · mean ‖π(s)‖² [+ λᵤ · mean ‖u‖², π(s) = tanh u]`` on
+        *detached* features (``()`` or ``(N,)``); the last term only with ``preact_l2 > 0``."""
         feature = feature.detach()
+        cfg = self.config
         with self._autocast():
-            action = self.actor(feature)  # (B, A), fp32 head
+            if cfg.preact_l2 > 0:
+                preact = self.actor.net(feature)  # (B, A), fp32 head
+                action = torch.tanh(preact)
+            else:
+                action = self.actor(feature)  # (B, A), fp32 head
             q = self.critic(feature, action).min(dim=0).values  # (B,)
-        return -q.mean(dim=-1) + self.config.action_l2 * action.pow(2).sum(dim=-1).mean(dim=-1)
+        loss = -q.mean(dim=-1) + cfg.action_l2 * action.pow(2).sum(dim=-1).mean(dim=-1)
+        if cfg.preact_l2 > 0:
+            loss = loss + cfg.preact_l2 * preact.pow(2).sum(dim=-1).mean(dim=-1)
+        return loss
 
     # ---------------------------------------------------------------- updates
     def update_critic(self, batch: Batch, step: int) -> tuple[dict[str, float], torch.Tensor]:

@@ -53,11 +53,20 @@ class Group:
         return np.array(points), values
 
 
+ABSENT_MEANS: dict[str, Any] = {"agent.preact_l2": 0.0}
+"""Config fields added after runs were written, with the value that every run written without the
+field had in effect (a run from before ``DDPGConfig.preact_l2`` had no pre-tanh penalty), so that
+old and new runs can be split by them. Not every field qualifies: ``agent.n_step``'s default
+changed from 1 to 3, so an old run without it is an error to split by, not a guess."""
+
+
 def config_value(config: dict[str, Any], field: str, source: Path) -> Any:
     """The value at a dotted path of a run's config (``agent.precision``); a :class:`ReportError`
-    that lists the keys there if it is missing."""
+    that lists the keys there if it is missing (unless :data:`ABSENT_MEANS` knows its value)."""
     value: Any = config
     for i, key in enumerate(field.split(".")):
+        if isinstance(value, dict) and key not in value and i == field.count(".") and field in ABSENT_MEANS:
+            return ABSENT_MEANS[field]
         if not isinstance(value, dict) or key not in value:
             where = ".".join(field.split(".")[:i]) or "the top level"
             known = ", ".join(sorted(value)) if isinstance(value, dict) else "none (not a mapping)"
