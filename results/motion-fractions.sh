@@ -2,7 +2,8 @@
 # What each final agent does: `clipmotion label --policy RUN_DIR --episodes 5 --episode-steps 500`
 # for every run folder given that still has its checkpoints (git-ignored: a rerun of the
 # trials makes them), one table row each, written to OUT. A row that OUT already has for the
-# same run at the same number of samples is kept rather than recomputed (the same checkpoint).
+# same run at the same number of samples is kept rather than recomputed (the same checkpoint),
+# with or without the checkpoints.
 # Usage: results/motion-fractions.sh OUT RUN_DIR...
 set -eu
 cd "$(dirname "$0")/.."
@@ -17,12 +18,13 @@ out=$1; shift
   echo "| run | samples | success | steps per motion |"
   echo "|---|---|---|---|"
   for run in "$@"; do
-    [ -d "$run/checkpoints" ] || continue
-    task=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["task"])' "$run/config.json")
     samples=$(tail -1 "$run/metrics.csv" | cut -d, -f1)
-    # a row OUT already holds for this run at this many samples is the same agent: keep it
+    # a row OUT already holds for this run at this many samples is the same agent: keep it (also
+    # where the checkpoints are gone, as in a fresh clone: the row is all that is left of them)
     old=$([ -f "$out" ] && grep -F "| ${run#results/} | $samples | " "$out" | head -1 || true)
     if [ -n "$old" ]; then echo "$old"; continue; fi
+    if [ ! -d "$run/checkpoints" ]; then echo "motion-fractions: $run has no checkpoints and no row yet: left out" >&2; continue; fi
+    task=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["task"])' "$run/config.json")
     text=$("$CM" label --task "$task" --policy "$run" --episodes 5 --episode-steps 500)
     fr=$(echo "$text" | grep '^steps per motion:' | sed 's/^steps per motion: //')
     sr=$(echo "$text" | grep -o 'success rate [0-9]*%' | sed 's/success rate //')
