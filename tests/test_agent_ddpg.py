@@ -214,3 +214,21 @@ def test_config_round_trips_and_rejects_unknown_fields() -> None:
     assert DDPGConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ValueError, match="unknown DDPGConfig field"):
         DDPGConfig.from_dict({"hiden_dim": 3})
+
+
+@pytest.mark.parametrize("units", [False, True])
+def test_bf16_on_a_cpu_without_bf16_units_warns(monkeypatch, units: bool) -> None:
+    import warnings
+
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: units)
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: units)
+    if units:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            DDPGAgent(6, 2, DDPGConfig(hidden_dim=16, feature_dim=8, precision="bf16"), seed=0)
+    else:
+        with pytest.warns(RuntimeWarning, match=r"precision='bf16' on a CPU without AMX or AVX512-BF16"):
+            DDPGAgent(6, 2, DDPGConfig(hidden_dim=16, feature_dim=8, precision="bf16"), seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        DDPGAgent(6, 2, DDPGConfig(hidden_dim=16, feature_dim=8), seed=0)  # fp32: never

@@ -32,6 +32,7 @@ same noise from the same generator.
 from __future__ import annotations
 
 import copy
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -73,6 +74,12 @@ def soft_update(target: list[torch.Tensor], online: list[torch.Tensor], tau: flo
         torch._foreach_lerp_(target, online, tau)
 
 
+def cpu_has_bf16_units() -> bool:
+    """Whether this CPU multiplies bf16 in hardware (AMX tiles or AVX512-BF16); without them torch's
+    bf16 matmuls fall back to kernels ~50× slower than fp32 (BENCHMARKS.md, an AVX2-only AMD EPYC)."""
+    return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
+
+
 class DDPGAgent:
     """DDPG on state observations. ``actor_only=True`` builds only what ``act`` needs (samplers)."""
 
@@ -112,6 +119,14 @@ class DDPGAgent:
         self._target_params = list(self.critic_target.parameters())
         self.update_generator = torch.Generator(device=self.device).manual_seed(seed)
         """Target-policy smoothing noise of :meth:`update`."""
+        if cfg.precision == "bf16" and self.device.type == "cpu" and not cpu_has_bf16_units():
+            warnings.warn(
+                "DDPGConfig.precision='bf16' on a CPU without AMX or AVX512-BF16: torch runs bf16 matmuls "
+                "in slow fallback kernels here (updates ~12x slower than fp32, BENCHMARKS.md); use "
+                "precision='fp32' (compile=True is faster in fp32 too)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         self._critic_loss: CompiledOnce | None = None
         self._actor_loss: CompiledOnce | None = None
         if cfg.compile:
