@@ -5,7 +5,7 @@ counts, also those inside functions (lazy imports are still dependencies) and
 ``importlib.import_module("clipmotion...")`` with a literal name. The layers, lowest first,
 are the stages of the data flow (docs/DESIGN.md); the top-level ``clipmotion/__init__.py``
 belongs to no layer, nor do the helpers every layer may use (``clipmotion/errors.py``, ``clipmotion/seeds.py``,
-``clipmotion/files.py``), which import nothing of the package.
+``clipmotion/files.py``, ``clipmotion/hardware.py``), which import nothing of the package.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ def test_no_import_from_a_higher_layer(module: str) -> None:
 
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if layer(m) is None and m != "clipmotion"))
 def test_modules_outside_the_layers_import_nothing_of_the_package(module: str) -> None:
-    """``clipmotion.errors`` and ``clipmotion.files`` may be used by every layer, so they use none."""
+    """The helpers outside the layers (errors, files, seeds, hardware) may be used by every layer, so they use none."""
     assert [name for _, name in imports(module, MODULES[module])] == []
 
 

@@ -146,9 +146,16 @@ def test_motion_image_reward_labels_by_argmax_and_rewards_i_over_n(trained, spli
         make_reward("motion-image", load_task("pick-place-v3"), model=str(path))
 
 
-def test_bf16_scoring_agrees_with_fp32(trained, splits):
+def no_bf16_units(monkeypatch) -> None:
+    """Make this CPU report no AMX / AVX512-BF16 (clipmotion.hardware), whatever it has."""
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: False)
+
+
+def test_bf16_scoring_agrees_with_fp32(trained, splits, monkeypatch):
     """``precision="bf16"`` (autocast on the CPU's matrix units) moves similarities by bf16 rounding
-    only: the same labels on nearly every pair, and the reward option reaches the classifier."""
+    only: the same labels on nearly every pair, and the reward option reaches the classifier (and
+    warns on a CPU without bf16 units, where it is slower than fp32)."""
     path, clf, _ = trained
     o, o2 = splits[1].pairs(np.arange(200))
     fp32 = clf.similarities(o, o2)
@@ -159,7 +166,9 @@ def test_bf16_scoring_agrees_with_fp32(trained, splits):
     clear = margin > 0.05  # pairs whose arg-max is not a near-tie
     assert clear.sum() > 20
     np.testing.assert_array_equal(bf16.argmax(1)[clear], fp32.argmax(1)[clear])
-    reward = make_reward("motion-image", TASK, model=str(path), precision="bf16")
+    no_bf16_units(monkeypatch)
+    with pytest.warns(RuntimeWarning, match="'motion-image' reward's precision='bf16' on a CPU without AMX"):
+        reward = make_reward("motion-image", TASK, model=str(path), precision="bf16")
     batch = Transitions(obs=np.zeros((200, 39)), next_obs=np.zeros((200, 39)), frames=o, next_frames=o2)
     np.testing.assert_array_equal(reward.labels(batch), bf16.argmax(1))
     with pytest.raises(ValueError, match="precision must be one of fp32, bf16, got 'fp16'"):
@@ -354,7 +363,7 @@ def test_refresh_options_are_checked():
         refresh_config({"refresh_every": 10, "refresh_steps": -1})
 
 
-def test_bf16_precision_trains_under_cpu_autocast_with_fp32_weights(splits, tmp_path):
+def test_bf16_precision_trains_under_cpu_autocast_with_fp32_weights(splits, tmp_path, monkeypatch):
     train, val = splits
     with pytest.raises(ValueError, match="precision must be one of auto, fp32, bf16, got 'fp16'"):
         FinetuneConfig(precision="fp16")
@@ -363,7 +372,9 @@ def test_bf16_precision_trains_under_cpu_autocast_with_fp32_weights(splits, tmp_
     lines: list[str] = []
     config = FinetuneConfig(image_size=SIZE, epochs=3, batch_size=32, pairs_per_epoch=320, precision="bf16",
                             device="cpu")
-    clf = finetune(TASK, train, val, tmp_path / "bf16.safetensors", config, progress=False, log=lines.append)
+    no_bf16_units(monkeypatch)
+    with pytest.warns(RuntimeWarning, match=r"FinetuneConfig.precision='bf16' \(finetune --precision bf16\) on a CPU"):
+        clf = finetune(TASK, train, val, tmp_path / "bf16.safetensors", config, progress=False, log=lines.append)
     assert any("device cpu (bf16 autocast)" in line for line in lines)
     assert clf.card.training["config"]["precision"] == "bf16"
     assert all(p.dtype == torch.float32 for p in clf.model.parameters())  # master weights stay fp32

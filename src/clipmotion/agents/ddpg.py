@@ -32,7 +32,6 @@ same noise from the same generator.
 from __future__ import annotations
 
 import copy
-import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -42,6 +41,7 @@ from torch import nn
 from clipmotion.agents.compiling import CompiledOnce
 from clipmotion.agents.config import DDPGConfig
 from clipmotion.agents.networks import Actor, Encoder, TwinCritic, use_fused
+from clipmotion.hardware import warn_if_bf16_is_slow
 
 
 class Batch(NamedTuple):
@@ -72,12 +72,6 @@ def soft_update(target: list[torch.Tensor], online: list[torch.Tensor], tau: flo
     """``θ̄ ← θ̄ + τ(θ − θ̄)``, i.e. ``(1 − τ)·θ̄ + τ·θ``, for all tensors in one fused call."""
     with torch.no_grad():
         torch._foreach_lerp_(target, online, tau)
-
-
-def cpu_has_bf16_units() -> bool:
-    """Whether this CPU multiplies bf16 in hardware (AMX tiles or AVX512-BF16); without them torch's
-    bf16 matmuls fall back to kernels ~50× slower than fp32 (BENCHMARKS.md, an AVX2-only AMD EPYC)."""
-    return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
 
 
 class DDPGAgent:
@@ -119,14 +113,9 @@ class DDPGAgent:
         self._target_params = list(self.critic_target.parameters())
         self.update_generator = torch.Generator(device=self.device).manual_seed(seed)
         """Target-policy smoothing noise of :meth:`update`."""
-        if cfg.precision == "bf16" and self.device.type == "cpu" and not cpu_has_bf16_units():
-            warnings.warn(
-                "DDPGConfig.precision='bf16' on a CPU without AMX or AVX512-BF16: torch runs bf16 matmuls "
-                "in slow fallback kernels here (updates ~12x slower than fp32, BENCHMARKS.md); use "
-                "precision='fp32' (compile=True is faster in fp32 too)",
-                RuntimeWarning,
-                stacklevel=2,
-            )
+        if cfg.precision == "bf16":
+            warn_if_bf16_is_slow("DDPGConfig.precision='bf16'", self.device,
+                                 hint="use precision='fp32' (compile=True is faster in fp32 too)")
         self._critic_loss: CompiledOnce | None = None
         self._actor_loss: CompiledOnce | None = None
         if cfg.compile:

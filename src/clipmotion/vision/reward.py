@@ -39,6 +39,7 @@ import numpy as np
 import torch
 
 from clipmotion.envs import RenderConfig
+from clipmotion.hardware import warn_if_bf16_is_slow
 from clipmotion.rewards import NO_LABEL, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import SCORE_PRECISIONS, ImageClassifier, load_model
@@ -86,6 +87,8 @@ class _ImageReward:
         """torch threads while the model scores a batch (``None``: the process's setting)."""
         self.task = task
         self.classifier: ImageClassifier = load_model(model, task=task, kind=self.kind, device=_device(device))
+        if precision == "bf16":
+            warn_if_bf16_is_slow(f"the {self.name!r} reward's precision='bf16'", self.classifier.device)
         self.batch_size = batch_size
         self.model_path = str(model)
         self._text: torch.Tensor | None = None

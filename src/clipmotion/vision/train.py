@@ -31,6 +31,7 @@ from tqdm import tqdm
 
 from clipmotion.envs import RenderConfig
 from clipmotion.files import atomic_write
+from clipmotion.hardware import warn_if_bf16_is_slow
 from clipmotion.seeds import epoch_seed
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import (
@@ -383,6 +384,8 @@ def finetune(
         if start_epoch >= config.epochs:
             log(f"already trained {start_epoch} of {config.epochs} epochs; nothing to do")
     amp = config.autocast(device)
+    if amp:
+        warn_if_bf16_is_slow("FinetuneConfig.precision='bf16' (finetune --precision bf16)", device)
     for line in _setup_lines(train, val, names, y_train, f"{device}{' (bf16 autocast)' if amp else ''}", lr,
                              steps_per_epoch, config):  # fmt: skip
         log(line)
