@@ -1,2 +1,0 @@
-window-close-v3 motion-progress 2 30
-window-close-v3 default 2 30
