@@ -11,14 +11,15 @@
 # Labels: the state labeller. Agent runs: results/progress-100k/n3 (drawer-open,
 # plate-slide-side, pick-place, push-back) and results/fastpath-100k (button-press,
 # window-close; only motion-state agents exist there). Their checkpoints are not in git
-# (results/**/checkpoints/ is ignored): rerun those trials first (their READMEs).
+# (results/**/checkpoints/ is ignored): rerun those trials first (their READMEs), or let
+# rebuild.sh rerun them into a scratch folder (AGENT_RUNS=… then points here at it).
 #
 # Usage: bash results/vision-agents/collect.sh [CLIPMOTION] [TASK...]
 set -euo pipefail
 CM=${1:-clipmotion}; shift || true
 TASKS=${*:-pick-place-v3 drawer-open-v3 plate-slide-side-v3 push-back-v3 button-press-v3 window-close-v3}
-P=results/progress-100k/n3/runs
-F=results/fastpath-100k
+P=${AGENT_RUNS:-results/progress-100k/n3/runs}   # rebuild.sh points these at its rebuilt trials
+F=${FASTPATH_RUNS:-results/fastpath-100k}
 
 agents() {  # the training-set agents, and the held-out agents, of a task
   case $1 in
