@@ -95,7 +95,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--rn50-repeats", type=int, default=3)
+    p.add_argument("--rn50-repeats", type=int, default=3, help="0 leaves the RN50 rows out")
     p.add_argument("--json", default="", help="also write the results here")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
@@ -119,6 +119,8 @@ def main() -> None:
             lambda: training("RN50-quickgelu", 224, 16, args.rn50_repeats),
         ),
     ]
+    if args.rn50_repeats == 0:  # the small config alone (RN50 under bf16 takes minutes per step without bf16 units)
+        runs = [run for run in runs if "RN50" not in run[0]]
     for name, fn in runs:
         result = fn()
         for variant, rates in result.items() if isinstance(result, dict) else [("", result)]:
