@@ -26,6 +26,7 @@ HERE = Path(__file__).resolve().parent
 BENCHMARKS: dict[str, list[str]] = {
     "ddpg_updates": ["bench_ddpg_updates.py", "--threads", "1", "--repeats", "3", "--updates", "50"],
     "state_reward": ["bench_state_reward.py", "--repeats", "3"],
+    "render_threads": ["bench_render_threads.py", "--repeats", "1", "--frames", "50", "--sizes", "64"],
     "train_sampling": ["bench_train_sampling.py", "--samples", "500", "--repeats", "1", "--workers", "2"],
     "data": ["bench_data.py", "--repeats", "1", "--frames", "5", "--collect-episodes", "1", "--read-pairs", "200"],
     "vision": ["bench_vision.py", "--threads", "1", "--repeats", "2", "--rn50-repeats", "1"],

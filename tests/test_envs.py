@@ -148,3 +148,33 @@ def test_rendering_then_building_an_optimiser_does_not_crash():
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-1000:]
+
+
+def test_renderer_rasterises_in_the_caller_unless_told_otherwise_and_the_pixels_do_not_change():
+    """llvmpipe's thread setting is ours unless the user set it, and it changes speed only."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import hashlib, os\n"
+        "import numpy as np\n"
+        "from clipmotion.envs import make_env\n"
+        "e = make_env('drawer-open-v3', seed=0, render={'size': 48, 'camera': 'corner2'}); e.reset(seed=0)\n"
+        "d = hashlib.sha1()\n"
+        "for _ in range(5):\n"
+        "    e.step(np.full(4, 0.5)); d.update(e.render().tobytes())\n"
+        "print(os.environ['LP_NUM_THREADS'], d.hexdigest())\n"
+    )
+    outputs = {}
+    for setting in (None, "2"):
+        env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+        env["MUJOCO_GL"] = os.environ.get("MUJOCO_GL", "egl")
+        if setting is not None:
+            env["LP_NUM_THREADS"] = setting
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+        assert proc.returncode == 0, proc.stderr[-1000:]
+        outputs[setting] = proc.stdout.split()
+    assert outputs[None][0] == "0", "unset: rasterise in the rendering thread"
+    assert outputs["2"][0] == "2", "a value the user set is kept"
+    assert outputs[None][1] == outputs["2"][1], "the same frames either way"

@@ -2,8 +2,10 @@
 
 Metaworld's default path renders with 4x multisampling into a 640x480 offscreen buffer,
 with shadows, reflections and a skybox: ~70-130 ms a frame on these CPUs. Turning those
-off and sizing the buffer to the image brings it to ~8-20 ms. The settings must be made
-before the first render, because the GL context keeps the buffer it was created with.
+off and sizing the buffer to the image brings it to ~8-20 ms, and rasterising in the
+calling thread (Mesa's ``LP_NUM_THREADS=0``) saves another ~25% next to other work. The
+settings must be made before the first render, because the GL context keeps the buffer it
+was created with.
 
 Metaworld's corner cameras come out rotated by 180 degrees; ``img[::-1, ::-1]`` turns
 them upright *without* mirroring (``img[::-1]`` alone would swap left and right, which
@@ -68,6 +70,19 @@ def _preload_triton() -> None:
         pass
 
 
+def _rasterise_in_caller() -> None:
+    """Ask Mesa's llvmpipe (the software GL behind ``MUJOCO_GL=egl`` without a GPU) to rasterise
+    in the rendering thread instead of its default pool of one thread per core.
+
+    Our frames are small (64-128 px) and rendered next to training on the same cores, where
+    the pool's hand-offs cost more than they split: ``LP_NUM_THREADS=0`` renders the same
+    pixels 1.3x faster there (``benchmarks/bench_render_threads.py``, BENCHMARKS.md). Mesa
+    reads the variable when the first GL context is made, so it is set before that, and only
+    if the user has not set it; a GPU driver ignores it.
+    """
+    os.environ.setdefault("LP_NUM_THREADS", "0")
+
+
 def apply_fast_settings(model: mujoco.MjModel, size: int) -> None:
     """No multisampling, and an offscreen buffer exactly the size of the image."""
     model.vis.quality.offsamples = 0
@@ -92,6 +107,7 @@ class FastRenderer:
     def __init__(self, model: mujoco.MjModel, config: RenderConfig) -> None:
         self.config = config
         _preload_triton()
+        _rasterise_in_caller()
         apply_fast_settings(model, config.size)
         try:
             self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=config.size, width=config.size)
