@@ -6,7 +6,7 @@ set -u
 N=$1; TASKS=$2; REWARDS=$3; SEEDS=${4:-0}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 OUT=results/progress-100k/n$N
-T="{\"updates_per_episode\": 25, \"warmup_samples\": 5000, \"eval_episodes\": 10, \"agent\": {\"hidden_dim\": 128, \"std_decay_samples\": 100000, \"n_step\": $N}}"
+T=$("$ROOT/results/progress-100k/train-config.sh" "$N")
 CM=${CLIPMOTION:-$ROOT/.venv/bin/clipmotion}
 for seed in $SEEDS; do
   for reward in $REWARDS; do

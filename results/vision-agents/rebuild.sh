@@ -23,7 +23,7 @@ case $TASK in
   *) echo "rebuild.sh: $TASK is not one of results/progress-100k/n3's tasks" \
        "(drawer-open-v3, plate-slide-side-v3, pick-place-v3, push-back-v3)" >&2; exit 2 ;;
 esac
-T='{"updates_per_episode": 25, "warmup_samples": 5000, "eval_episodes": 10, "agent": {"hidden_dim": 128, "std_decay_samples": 100000, "n_step": 3}}'
+T=$(results/progress-100k/train-config.sh 3)  # the committed trials' own --train
 
 trials=()
 for r in default motion-progress motion-state; do
