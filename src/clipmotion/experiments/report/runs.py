@@ -63,11 +63,12 @@ changed from 1 to 3, so an old run without it is an error to split by, not a gue
 def config_value(config: dict[str, Any], field: str, source: Path) -> Any:
     """The value at a dotted path of a run's config (``agent.precision``); a :class:`ReportError`
     that lists the keys there if it is missing (unless :data:`ABSENT_MEANS` knows its value)."""
+    keys = field.split(".")
     value: Any = config
-    for i, key in enumerate(field.split(".")):
-        if isinstance(value, dict) and key not in value and i == field.count(".") and field in ABSENT_MEANS:
-            return ABSENT_MEANS[field]
+    for i, key in enumerate(keys):
         if not isinstance(value, dict) or key not in value:
+            if field in ABSENT_MEANS and isinstance(value, dict) and i == len(keys) - 1:
+                return ABSENT_MEANS[field]  # only the last key may be absent: its section exists
             where = ".".join(field.split(".")[:i]) or "the top level"
             known = ", ".join(sorted(value)) if isinstance(value, dict) else "none (not a mapping)"
             raise ReportError(f"{source}: no field {field!r} to split by (keys at {where}: {known})")
