@@ -32,8 +32,14 @@ def configs(args: argparse.Namespace) -> list[TrainConfig]:
     train = json.loads(args.train)
     return [
         TrainConfig.from_dict(
-            {**train, "task": args.task, "reward": args.reward, "seed": s, "steps": args.samples,
-             "eval_every": args.samples}
+            {
+                **train,
+                "task": args.task,
+                "reward": args.reward,
+                "seed": s,
+                "steps": args.samples,
+                "eval_every": args.samples,
+            }
         )  # fmt: skip
         for s in range(args.seeds)
     ]

@@ -29,17 +29,26 @@ except ImportError:
 
 # tiny: 32 px, 30-step episodes (the expert grasps by then), 2 episodes a shard -> 6 episodes, 3 shards
 T = 30
-SMALL = CollectConfig(task="pick-place-v3", samples=6 * T, image_size=32, episode_steps=T, episodes_per_shard=2,
-                      seed=7)
+SMALL = CollectConfig(task="pick-place-v3", samples=6 * T, image_size=32, episode_steps=T, episodes_per_shard=2, seed=7)
 
 
 def shard_arrays(directory: Path) -> list[dict[str, np.ndarray]]:
     out = []
     for entry in read_manifest(directory).shards:
         data, frames = read_shard(directory / entry.name, frames=True)
-        out.append({"frames": frames, "observations": data.observations, "actions": data.actions,
-                    "labels": data.labels, "env_rewards": data.env_rewards, "success": data.success,
-                    "seed": data.episode_seed, "index": data.episode_index, "policy": np.array(data.policy)})
+        out.append(
+            {
+                "frames": frames,
+                "observations": data.observations,
+                "actions": data.actions,
+                "labels": data.labels,
+                "env_rewards": data.env_rewards,
+                "success": data.success,
+                "seed": data.episode_seed,
+                "index": data.episode_index,
+                "policy": np.array(data.policy),
+            }
+        )
     return out
 
 
@@ -108,8 +117,9 @@ def test_frames_move_and_are_the_env_renders(small: Path) -> None:
     assert (np.abs(np.diff(frames[: T + 1].astype(int), axis=0)).sum(axis=(1, 2, 3)) > 0).mean() > 0.5
 
 
-def test_same_seed_same_dataset_and_resume_after_interruption(small: Path, tmp_path: Path,
-                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+def test_same_seed_same_dataset_and_resume_after_interruption(
+    small: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # interrupt the collection while it writes its second shard
     real = collect_mod.write_shard
     calls = {"n": 0}
@@ -162,8 +172,14 @@ def test_policy_mix_parsing_and_errors() -> None:
     mix = PolicyMix.parse("expert=2, random=1")
     assert mix.shares == {"expert": 2 / 3, "random": 1 / 3} and str(mix) == "expert=2,random=1"
     assert PolicyMix.parse("agent:runs/x=1").weights == (("agent:runs/x", 1.0),)
-    for bad, match in [("expert", "NAME=WEIGHT"), ("expert=x", "bad weight"), ("magic=1", "unknown policy"),
-                       ("expert=-1", ">= 0"), ("expert=0", "sum to 0"), ("expert=1,expert=2", "twice")]:
+    for bad, match in [
+        ("expert", "NAME=WEIGHT"),
+        ("expert=x", "bad weight"),
+        ("magic=1", "unknown policy"),
+        ("expert=-1", ">= 0"),
+        ("expert=0", "sum to 0"),
+        ("expert=1,expert=2", "twice"),
+    ]:
         with pytest.raises(ValueError, match=match):
             PolicyMix.parse(bad)
 
@@ -203,7 +219,8 @@ def test_agent_policy_loads_a_run_checkpoint_and_acts_like_the_agent(tmp_path: P
         np.testing.assert_array_equal(policy.act(o), agent.act(o, 0, True))
     assert policy.name == f"agent:{tmp_path / 'run'}"
     assert make_policy(f"agent:{tmp_path / 'run'}@1000", task, np.random.default_rng(0)).checkpoint.name.endswith(
-        "1000")
+        "1000"
+    )
     with pytest.raises(ValueError, match="agent policies need a training run; .*no checkpoint '5'"):
         make_policy(f"agent:{tmp_path / 'run'}@5", task, np.random.default_rng(0))
     with pytest.raises(ValueError, match="trained on pick-place-v3, not on drawer-open-v3"):
@@ -223,8 +240,24 @@ def test_agent_policies_come_from_the_registered_loader(tmp_path: Path) -> None:
 def test_cli_collect_and_dataset_info(small: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from clipmotion.cli import main
 
-    args = ["collect", "--task", "pick-place-v3", "--samples", str(6 * T), "--out", str(small), "--image-size", "32",
-            "--episode-steps", str(T), "--episodes-per-shard", "2", "--seed", "7", "--no-progress"]
+    args = [
+        "collect",
+        "--task",
+        "pick-place-v3",
+        "--samples",
+        str(6 * T),
+        "--out",
+        str(small),
+        "--image-size",
+        "32",
+        "--episode-steps",
+        str(T),
+        "--episodes-per-shard",
+        "2",
+        "--seed",
+        "7",
+        "--no-progress",
+    ]
     assert main(args) == 0  # the same command again: a complete dataset, nothing to do
     assert f"{6 * T} transitions in 6 episodes, 3 shards (0 collected now" in capsys.readouterr().out
     png = tmp_path / "m.png"
@@ -242,8 +275,22 @@ def test_cli_collect_and_dataset_info(small: Path, tmp_path: Path, capsys: pytes
     from PIL import Image
 
     assert Image.open(png).size[0] > 300
-    assert main(["collect", "--task", "pick-place-v3", "--samples", "10", "--out", str(tmp_path / "x"),
-                 "--policy-mix", "wizard=1"]) == 2
+    assert (
+        main(
+            [
+                "collect",
+                "--task",
+                "pick-place-v3",
+                "--samples",
+                "10",
+                "--out",
+                str(tmp_path / "x"),
+                "--policy-mix",
+                "wizard=1",
+            ]
+        )
+        == 2
+    )
     assert "unknown policy 'wizard'" in capsys.readouterr().err
     manifest = json.loads((small / MANIFEST).read_text())
     assert manifest["requested_samples"] == 6 * T

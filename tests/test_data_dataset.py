@@ -52,9 +52,14 @@ def write_fake_dataset(directory: Path, shards: list[list[EpisodeRecord]]) -> li
         entries.append(info.to_json())
     text = spec_text(TASK)
     manifest = {
-        "format": "clipmotion-pairs/1", "task": TASK.name, "spec_toml": text, "spec_sha256": "x",
-        "labeller_version": "test/1", "label_names": [TASK.label_name(i) for i in range(TASK.n + 1)],
-        "config": {}, "shards": entries,
+        "format": "clipmotion-pairs/1",
+        "task": TASK.name,
+        "spec_toml": text,
+        "spec_sha256": "x",
+        "labeller_version": "test/1",
+        "label_names": [TASK.label_name(i) for i in range(TASK.n + 1)],
+        "config": {},
+        "shards": entries,
     }
     (directory / MANIFEST).write_text(json.dumps(manifest))
     return entries

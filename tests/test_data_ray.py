@@ -10,8 +10,7 @@ import pytest
 from clipmotion.data.collect import CollectConfig, ShardCollector, ShardPlan, collect
 from clipmotion.data.dataset import PairDataset, read_manifest, read_shard
 
-CONFIG = CollectConfig(task="drawer-open-v3", samples=80, image_size=32, episode_steps=20, episodes_per_shard=1,
-                       seed=3)
+CONFIG = CollectConfig(task="drawer-open-v3", samples=80, image_size=32, episode_steps=20, episodes_per_shard=1, seed=3)
 
 
 class DiesOnceCollector(ShardCollector):
@@ -32,8 +31,7 @@ class DiesOnceCollector(ShardCollector):
 @pytest.fixture(scope="module")
 def local_ray():  # noqa: ANN201
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             runtime_env={"env_vars": {"MUJOCO_GL": "egl"}})
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": {"MUJOCO_GL": "egl"}})
     yield ray
     ray.shutdown()
 
@@ -47,8 +45,9 @@ def test_ray_backend_collects_the_same_dataset(local_ray, tmp_path: Path) -> Non
     cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import tests/
     DiesOnceCollector.marker = str(tmp_path / "died")
     with pytest.warns(UserWarning, match=r"worker failed on .*shard-00001\.h5 \(try 1\): .*ActorDiedError"):
-        result = collect(CONFIG, tmp_path / "ray", workers=2, backend="ray", progress=False,
-                         collector=DiesOnceCollector)
+        result = collect(
+            CONFIG, tmp_path / "ray", workers=2, backend="ray", progress=False, collector=DiesOnceCollector
+        )
     assert (tmp_path / "died").exists()
     assert (result.transitions, result.episodes, result.shards, result.failed) == (80, 4, 4, [])
     manifest = read_manifest(tmp_path / "ray")

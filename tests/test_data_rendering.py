@@ -25,12 +25,14 @@ SIZE = 96
 
 def hand_geoms(model: mujoco.MjModel) -> np.ndarray:
     hand = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand")
+
     def under_hand(b: int) -> bool:
         while b > 0:
             if b == hand:
                 return True
             b = int(model.body_parentid[b])
         return False
+
     return np.array([g for g in range(model.ngeom) if under_hand(int(model.geom_bodyid[g]))])
 
 

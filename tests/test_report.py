@@ -308,7 +308,9 @@ def test_split_by_a_reward_option_leaves_it_out_of_rewards_that_do_not_take_it(t
     make_run(root / "state", "pick-place-v3", "default", 0, [0.0, 0.3, 0.6])  # no reward_options at all
     groups = load_groups(root, split=("reward_options.refresh_steps",))
     assert sorted(r for _, r in groups) == [
-        "default", "motion-image (refresh_steps=0)", "motion-image (refresh_steps=100)"
+        "default",
+        "motion-image (refresh_steps=0)",
+        "motion-image (refresh_steps=100)",
     ]
     with pytest.raises(ReportError, match=r"no run has 'reward_options.refresh_step' to split by"):
         load_groups(root, split=("reward_options.refresh_step",))  # misspelt: no run has it

@@ -33,8 +33,9 @@ CONFIG = FinetuneConfig(kind="motion", arch="small", image_size=SIZE, epochs=5, 
 @pytest.fixture(scope="module")
 def data_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("vision") / "drawer"
-    collect(CollectConfig(task=TASK.name, samples=1600, image_size=SIZE, episodes_per_shard=4, seed=0), out,
-            progress=False)
+    collect(
+        CollectConfig(task=TASK.name, samples=1600, image_size=SIZE, episodes_per_shard=4, seed=0), out, progress=False
+    )
     return out
 
 
@@ -51,8 +52,16 @@ def trained(splits, tmp_path_factory):
     init = ImageCLIP.build(ModelConfig("small", SIZE, 2), train.render, PretrainedSource("none"))
     tokens = tokenizer("small")(["an unwanted motion of the robot arm", *TASK.descriptions])
     before = evaluate_split(init, tokens, val, TASK, "motion")
-    clf = finetune(TASK, train, val, out, CONFIG, progress=False, log=lambda s: None,
-                   data_meta={"val_fraction": VAL, "split_seed": 0})
+    clf = finetune(
+        TASK,
+        train,
+        val,
+        out,
+        CONFIG,
+        progress=False,
+        log=lambda s: None,
+        data_meta={"val_fraction": VAL, "split_seed": 0},
+    )
     return out, clf, before
 
 
@@ -121,8 +130,16 @@ def test_resume_continues_and_refuses_another_config(splits, tmp_path):
     hist = clf.card.training["history"]
     assert [h["epoch"] for h in hist] == [1, 2] and clf.card.training["epochs_done"] == 2
     with pytest.raises(ValueError, match="cannot resume: the checkpoint's model config"):
-        finetune(TASK, train, val, out, FinetuneConfig(image_size=64, epochs=3, pairs_per_epoch=64), resume=True,
-                 progress=False, log=lambda s: None)
+        finetune(
+            TASK,
+            train,
+            val,
+            out,
+            FinetuneConfig(image_size=64, epochs=3, pairs_per_epoch=64),
+            resume=True,
+            progress=False,
+            log=lambda s: None,
+        )
     with pytest.raises(FileNotFoundError, match="no resume state"):
         finetune(TASK, train, val, tmp_path / "fresh.safetensors", two, resume=True, progress=False)
 
@@ -233,9 +250,31 @@ def test_zsrm_goal_classifier_and_reward_formula(splits, tmp_path):
 
 def test_cli_finetune_and_eval_model(data_dir, tmp_path, capsys):
     out = tmp_path / "cli.safetensors"
-    rc = main(["finetune", "--task", TASK.name, "--data", str(data_dir), "--out", str(out), "--image-size", "32",
-               "--epochs", "1", "--pairs-per-epoch", "64", "--batch-size", "32", "--val-fraction", "0.25",
-               "--no-progress", "--reversed-pairs", "--precision", "bf16"])
+    rc = main(
+        [
+            "finetune",
+            "--task",
+            TASK.name,
+            "--data",
+            str(data_dir),
+            "--out",
+            str(out),
+            "--image-size",
+            "32",
+            "--epochs",
+            "1",
+            "--pairs-per-epoch",
+            "64",
+            "--batch-size",
+            "32",
+            "--val-fraction",
+            "0.25",
+            "--no-progress",
+            "--reversed-pairs",
+            "--precision",
+            "bf16",
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert "RANDOMLY INITIALISED" in text and "val:" in text
@@ -370,8 +409,9 @@ def test_bf16_precision_trains_under_cpu_autocast_with_fp32_weights(splits, tmp_
     cpu = torch.device("cpu")
     assert not FinetuneConfig().autocast(cpu) and FinetuneConfig(precision="bf16").autocast(cpu)
     lines: list[str] = []
-    config = FinetuneConfig(image_size=SIZE, epochs=3, batch_size=32, pairs_per_epoch=320, precision="bf16",
-                            device="cpu")
+    config = FinetuneConfig(
+        image_size=SIZE, epochs=3, batch_size=32, pairs_per_epoch=320, precision="bf16", device="cpu"
+    )
     no_bf16_units(monkeypatch)
     with pytest.warns(RuntimeWarning, match=r"FinetuneConfig.precision='bf16' \(finetune --precision bf16\) on a CPU"):
         clf = finetune(TASK, train, val, tmp_path / "bf16.safetensors", config, progress=False, log=lines.append)

@@ -114,8 +114,11 @@ class DDPGAgent:
         self.update_generator = torch.Generator(device=self.device).manual_seed(seed)
         """Target-policy smoothing noise of :meth:`update`."""
         if cfg.precision == "bf16":
-            warn_if_bf16_is_slow("DDPGConfig.precision='bf16'", self.device,
-                                 hint="use precision='fp32' (compile=True is faster in fp32 too)")
+            warn_if_bf16_is_slow(
+                "DDPGConfig.precision='bf16'",
+                self.device,
+                hint="use precision='fp32' (compile=True is faster in fp32 too)",
+            )
         self._critic_loss: CompiledOnce | None = None
         self._actor_loss: CompiledOnce | None = None
         if cfg.compile:

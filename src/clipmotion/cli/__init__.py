@@ -64,4 +64,3 @@ def main(argv: list[str] | None = None) -> int:
     except (UserError, ValueError, FileNotFoundError) as e:
         print(f"clipmotion {args.command}: error: {e}", file=sys.stderr)
         return 2
-

@@ -21,25 +21,45 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", required=True, help="a shipped task name or the path of a .toml spec")
     p.add_argument("--samples", type=int, required=True, help="transitions to collect (rounded up to whole episodes)")
     p.add_argument("--out", required=True, help="dataset folder (created; resumed when it holds a manifest)")
-    p.add_argument("--policy-mix", default=str(PolicyMix()),
-                   help="share of episodes per policy: expert, noisy, random, agent:RUN_DIR[@CKPT] (a training run; "
-                   "CKPT: a sample count, default the latest) (default: %(default)s)")
-    p.add_argument("--noise-sigma", type=float, default=NoiseConfig.sigma,
-                   help="noisy expert: Gaussian action noise std (default: %(default)s)")
-    p.add_argument("--noise-random-prob", type=float, default=NoiseConfig.random_prob,
-                   help="noisy expert: probability of a random action per step (default: %(default)s)")
-    p.add_argument("--image-size", type=int, default=DEFAULT_IMAGE_SIZE,
-                   help="square image side (default: %(default)s)")
+    p.add_argument(
+        "--policy-mix",
+        default=str(PolicyMix()),
+        help="share of episodes per policy: expert, noisy, random, agent:RUN_DIR[@CKPT] (a training run; "
+        "CKPT: a sample count, default the latest) (default: %(default)s)",
+    )
+    p.add_argument(
+        "--noise-sigma",
+        type=float,
+        default=NoiseConfig.sigma,
+        help="noisy expert: Gaussian action noise std (default: %(default)s)",
+    )
+    p.add_argument(
+        "--noise-random-prob",
+        type=float,
+        default=NoiseConfig.random_prob,
+        help="noisy expert: probability of a random action per step (default: %(default)s)",
+    )
+    p.add_argument(
+        "--image-size", type=int, default=DEFAULT_IMAGE_SIZE, help="square image side (default: %(default)s)"
+    )
     p.add_argument("--camera", choices=CAMERAS, default=DEFAULT_CAMERA, help="camera (default: %(default)s)")
-    p.add_argument("--episode-steps", type=int, default=PAPER_EPISODE_STEPS,
-                   help="steps per episode (default: %(default)s)")
+    p.add_argument(
+        "--episode-steps", type=int, default=PAPER_EPISODE_STEPS, help="steps per episode (default: %(default)s)"
+    )
     p.add_argument("--episodes-per-shard", type=int, default=10, help="episodes per HDF5 shard (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1, help="parallel workers, one env each (>1 needs --backend ray)")
-    p.add_argument("--backend", choices=BACKENDS, default="inprocess",
-                   help="inprocess (embedded, default) or ray (one actor per worker)")
-    p.add_argument("--ray-address", help="--backend ray on an existing Ray cluster (HOST:PORT or auto; default: "
-                   "$RAY_ADDRESS); --out must be on a filesystem every node mounts at the same path")
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="inprocess",
+        help="inprocess (embedded, default) or ray (one actor per worker)",
+    )
+    p.add_argument(
+        "--ray-address",
+        help="--backend ray on an existing Ray cluster (HOST:PORT or auto; default: "
+        "$RAY_ADDRESS); --out must be on a filesystem every node mounts at the same path",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 

@@ -42,8 +42,10 @@ def format_summary(s) -> str:  # noqa: ANN001  (a DatasetSummary)
     lines.append("transitions per policy (episodes, episodes with success):")
     pw = max(len(p) for p in s.policy_counts) if s.policy_counts else 6
     for pol, n in s.policy_counts.items():
-        lines.append(f"  {pol:<{pw}} {n:>8} {n / max(s.transitions, 1):6.1%}   ({s.policy_episodes[pol]} episodes, "
-                     f"{s.policy_success[pol]:.0%} success)")
+        lines.append(
+            f"  {pol:<{pw}} {n:>8} {n / max(s.transitions, 1):6.1%}   ({s.policy_episodes[pol]} episodes, "
+            f"{s.policy_success[pol]:.0%} success)"
+        )
     lines.append("")
     lines.append("label x policy:")
     head = f"  {'':<{pw}} " + " ".join(f"{n:>{max(len(n), 7)}}" for n in s.label_names)

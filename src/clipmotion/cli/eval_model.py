@@ -29,15 +29,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--val-fraction", type=float, default=None, help="default: the one used in training")
     p.add_argument("--split-seed", type=int, default=None, help="default: the one used in training")
     p.add_argument("--out-dir", default=None, help="where metrics.json and confusion.png go")
-    p.add_argument("--agent-data", default=None,
-                   help="a dataset of agent episodes (collect --policy-mix agent:RUN_DIR…), evaluated whole as well")
+    p.add_argument(
+        "--agent-data",
+        default=None,
+        help="a dataset of agent episodes (collect --policy-mix agent:RUN_DIR…), evaluated whole as well",
+    )
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--batch-size", type=int, default=256)
     p.set_defaults(func=run)
 
 
-def evaluate(model_path: str | Path, data: str | Path, split: str = "val", val_fraction: float | None = None,
-             split_seed: int | None = None, batch_size: int = 256, agent_data: str | Path | None = None) -> dict:
+def evaluate(
+    model_path: str | Path,
+    data: str | Path,
+    split: str = "val",
+    val_fraction: float | None = None,
+    split_seed: int | None = None,
+    batch_size: int = 256,
+    agent_data: str | Path | None = None,
+) -> dict:
     """The metrics document ``eval-model`` writes (``agent_episodes``: the same on ``agent_data``)."""
     from clipmotion.vision.checkpoint import load_model
 
@@ -46,14 +56,25 @@ def evaluate(model_path: str | Path, data: str | Path, split: str = "val", val_f
     vf = val_fraction if val_fraction is not None else meta.get("val_fraction", 0.1)
     seed = split_seed if split_seed is not None else meta.get("split_seed", 0)
     out = _scores_on(clf, data, split, vf, seed, batch_size)
-    out.update({
-        "model": str(model_path), "kind": clf.kind, "task": clf.task.name, "data": str(data), "split": split,
-        "val_fraction": vf, "split_seed": seed,
-        "config": clf.card.model.to_dict(), "pretrained": clf.card.pretrained.describe(),
-    })
+    out.update(
+        {
+            "model": str(model_path),
+            "kind": clf.kind,
+            "task": clf.task.name,
+            "data": str(data),
+            "split": split,
+            "val_fraction": vf,
+            "split_seed": seed,
+            "config": clf.card.model.to_dict(),
+            "pretrained": clf.card.pretrained.describe(),
+        }
+    )
     if agent_data is not None:
-        out["agent_episodes"] = {"data": str(agent_data), "split": "all",
-                                 **_scores_on(clf, agent_data, "all", vf, seed, batch_size)}
+        out["agent_episodes"] = {
+            "data": str(agent_data),
+            "split": "all",
+            **_scores_on(clf, agent_data, "all", vf, seed, batch_size),
+        }
     return out
 
 
@@ -89,8 +110,10 @@ def print_report(doc: dict) -> None:
 def _print_scores(doc: dict, where: str) -> None:
     r = doc["reward"]
     print(f"-- {where}: {doc['episodes']} episodes, {doc['n']} pairs")
-    print(f"accuracy {doc['accuracy']:.3f}   macro-F1 {doc['macro_f1']:.3f}   (majority-class rate "
-          f"{doc['majority_rate']:.3f})")
+    print(
+        f"accuracy {doc['accuracy']:.3f}   macro-F1 {doc['macro_f1']:.3f}   (majority-class rate "
+        f"{doc['majority_rate']:.3f})"
+    )
     print(f"mean reward per step: model {r['model']:.3f}, state labeller {r['state']:.3f} (gap {r['gap']:+.3f})")
     print(f"{'class':<12}{'precision':>10}{'recall':>8}{'F1':>7}{'support':>9}")
     for name, c in doc["per_class"].items():
@@ -106,15 +129,18 @@ def run(args: argparse.Namespace) -> int:
     from clipmotion.vision.metrics import plot_confusion
 
     torch.set_num_threads(args.threads)
-    doc = evaluate(args.model, args.data, args.split, args.val_fraction, args.split_seed, args.batch_size,
-                   args.agent_data)
+    doc = evaluate(
+        args.model, args.data, args.split, args.val_fraction, args.split_seed, args.batch_size, args.agent_data
+    )
     model = Path(args.model)
     out_dir = Path(args.out_dir) if args.out_dir else model.with_name(model.stem + "-eval")
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(doc, indent=1) + "\n")
     names = list(doc["per_class"])
-    title = (f"{doc['task']} {doc['kind']} ({doc['split']}, {doc['n']} pairs): acc {doc['accuracy']:.3f}, "
-             f"macro-F1 {doc['macro_f1']:.3f}")
+    title = (
+        f"{doc['task']} {doc['kind']} ({doc['split']}, {doc['n']} pairs): acc {doc['accuracy']:.3f}, "
+        f"macro-F1 {doc['macro_f1']:.3f}"
+    )
     plot_confusion(doc["confusion"], names, out_dir / "confusion.png", title)
     print_report(doc)
     print(f"wrote {out_dir / 'metrics.json'} and {out_dir / 'confusion.png'}")

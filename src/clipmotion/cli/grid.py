@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=_seeds, default=(0, 1, 2))
     p.add_argument("--out", required=True, help="grid folder (runs/, grid.json, tune/)")
     add_config_flags(p, GridConfig, skip=_OWN_FLAGS, choices={"backend": ("inprocess", "ray")})
-    p.add_argument("--train", default="{}", help='further TrainConfig fields as JSON, e.g. \'{"eval_episodes": 5}\'')
+    p.add_argument("--train", default="{}", help="further TrainConfig fields as JSON, e.g. '{\"eval_episodes\": 5}'")
     p.set_defaults(func=run)
 
 

@@ -183,8 +183,9 @@ class ShardCollector:
         ep = rollout(self.env, policy, seed=None, render=True)
         assert ep.frames is not None
         labels = self.labeller.labels(ep.obs, ep.next_obs)
-        return EpisodeRecord(index, seed, name, ep.frames, ep.observations, ep.actions, ep.env_rewards, ep.success,
-                             labels)
+        return EpisodeRecord(
+            index, seed, name, ep.frames, ep.observations, ep.actions, ep.env_rewards, ep.success, labels
+        )
 
     def collect_shard(self, plan: ShardPlan, out: str, on_episode: Callable[[int], None] | None = None) -> ShardInfo:
         episodes = []
@@ -258,8 +259,10 @@ def _check_resume(manifest: Manifest, config: CollectConfig, task: TaskSpec, pat
         raise ValueError(f"{path} holds a dataset collected with other settings ({shown}); use another --out")
     for key, now in (("spec_sha256", sha256(spec_text(task))), ("labeller_version", LABELLER_VERSION)):
         if getattr(manifest, key) != now:
-            raise ValueError(f"{path}: dataset {key} {getattr(manifest, key)!r} differs from the current {now!r}; "
-                             "its labels would mix two labellers; use another --out")
+            raise ValueError(
+                f"{path}: dataset {key} {getattr(manifest, key)!r} differs from the current {now!r}; "
+                "its labels would mix two labellers; use another --out"
+            )
 
 
 def _done_shards(out: Path, manifest: Manifest, plans: list[ShardPlan]) -> dict[str, ShardInfo]:
@@ -270,8 +273,13 @@ def _done_shards(out: Path, manifest: Manifest, plans: list[ShardPlan]) -> dict[
         path, entry = out / p.name, entries.get(p.name)
         if not path.is_file():
             continue
-        if entry and entry.status == "complete" and entry.bytes == path.stat().st_size \
-                and entry.episodes == p.episodes and entry.first_episode == p.first_episode:
+        if (
+            entry
+            and entry.status == "complete"
+            and entry.bytes == path.stat().st_size
+            and entry.episodes == p.episodes
+            and entry.first_episode == p.first_episode
+        ):
             done[p.name] = entry
             continue
         try:  # renamed into place but the driver stopped before recording it
@@ -432,8 +440,11 @@ def _collect_ray(
             info: ShardInfo = ray.get(ref)
         except (RayActorError, RayTaskError) as e:
             tries[p.name] = tries.get(p.name, 0) + 1
-            warnings.warn(f"worker failed on {out / p.name} (try {tries[p.name]}): {type(e).__name__}: "
-                          f"{str(e).splitlines()[0] if str(e) else ''}", stacklevel=2)
+            warnings.warn(
+                f"worker failed on {out / p.name} (try {tries[p.name]}): {type(e).__name__}: "
+                f"{str(e).splitlines()[0] if str(e) else ''}",
+                stacklevel=2,
+            )
             if tries[p.name] < 2:
                 queue.append(p)
             else:

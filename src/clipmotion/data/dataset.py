@@ -131,8 +131,10 @@ class EpisodeRecord:
         if bad or t < 1:
             raise ValueError(f"episode {self.index}: inconsistent lengths (found, expected) {bad} for {t} actions")
         if self.frames.dtype != np.uint8 or self.frames.ndim != 4 or self.frames.shape[-1] != 3:
-            raise ValueError(f"episode {self.index}: frames must be (T+1, H, W, 3) uint8, got {self.frames.shape} "
-                             f"{self.frames.dtype}")
+            raise ValueError(
+                f"episode {self.index}: frames must be (T+1, H, W, 3) uint8, got {self.frames.shape} "
+                f"{self.frames.dtype}"
+            )
 
 
 _SHARD_FIELDS = {"name": str, "first_episode": int, "episodes": int, "transitions": int, "bytes": int}
@@ -286,7 +288,7 @@ def write_shard(path: str | Path, episodes: Sequence[EpisodeRecord], meta: dict[
     sizes = {ep.frames.shape[1:] for ep in episodes}
     if len(sizes) != 1:
         raise ValueError(f"{path}: episodes have different frame shapes {sorted(sizes)}")
-    (h, w, _c), = sizes
+    ((h, w, _c),) = sizes
     lengths = np.array([len(ep.actions) for ep in episodes], dtype=np.int64)
     frame_start = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]]).astype(np.int64)
     with atomic_path(path) as tmp:  # ".NAME.XXXX.tmp": what a rerun of the collection removes
@@ -297,14 +299,21 @@ def write_shard(path: str | Path, episodes: Sequence[EpisodeRecord], meta: dict[
                 f.attrs[key] = value
             kw: dict[str, Any] = {"track_times": False}
             frames = np.concatenate([ep.frames for ep in episodes])
-            f.create_dataset("frames", data=frames, chunks=(1, h, w, 3), compression=COMPRESSION,
-                             compression_opts=COMPRESSION_LEVEL, **kw)
+            f.create_dataset(
+                "frames",
+                data=frames,
+                chunks=(1, h, w, 3),
+                compression=COMPRESSION,
+                compression_opts=COMPRESSION_LEVEL,
+                **kw,
+            )
             f.create_dataset("observations", data=np.concatenate([ep.observations for ep in episodes]), **kw)
             f.create_dataset("actions", data=np.concatenate([ep.actions for ep in episodes]).astype(np.float32), **kw)
             f.create_dataset("env_rewards", data=np.concatenate([ep.env_rewards for ep in episodes]), **kw)
             f.create_dataset("success", data=np.concatenate([ep.success for ep in episodes]).astype(bool), **kw)
-            labels = f.create_dataset("labels", data=np.concatenate([ep.labels for ep in episodes]).astype(np.int16),
-                                      **kw)
+            labels = f.create_dataset(
+                "labels", data=np.concatenate([ep.labels for ep in episodes]).astype(np.int16), **kw
+            )
             for key in ("labeller_version", "spec_sha256", "task"):
                 if key in meta:
                     labels.attrs[key] = meta[key]
@@ -389,8 +398,12 @@ def read_shard(path: str | Path, frames: bool = False) -> tuple[ShardData, np.nd
         raise ShardError(f"{path}: cannot read shard (truncated or corrupt?): {e}") from e
     n, nf = data.transitions, int((data.length + 1).sum())
     sizes = {
-        "frames": (n_frames, nf), "observations": (len(data.observations), nf), "actions": (len(data.actions), n),
-        "env_rewards": (len(data.env_rewards), n), "success": (len(data.success), n), "labels": (len(data.labels), n),
+        "frames": (n_frames, nf),
+        "observations": (len(data.observations), nf),
+        "actions": (len(data.actions), n),
+        "env_rewards": (len(data.env_rewards), n),
+        "success": (len(data.success), n),
+        "labels": (len(data.labels), n),
     }
     bad = {k: v for k, v in sizes.items() if v[0] != v[1]}
     if bad:
@@ -450,9 +463,11 @@ def complete_shards(directory: str | Path, manifest: Manifest | None = None) -> 
         if path.name not in listed:
             warnings.warn(f"{path}: shard not in the manifest (interrupted collection?); ignoring it", stacklevel=2)
     if pending:
-        warnings.warn(f"{directory}: {pending} of {pending + len(out)} shards are not complete (collection "
-                      "interrupted or still running); using the complete ones. Rerun the collect command to finish.",
-                      stacklevel=2)
+        warnings.warn(
+            f"{directory}: {pending} of {pending + len(out)} shards are not complete (collection "
+            "interrupted or still running); using the complete ones. Rerun the collect command to finish.",
+            stacklevel=2,
+        )
     return out
 
 
@@ -743,8 +758,10 @@ def summarize(directory: str | Path) -> DatasetSummary:
         with h5py.File(path, "r") as f:
             fr = f["frames"]
             frames += fr.shape[0]
-            raw += sum(f[k].size * f[k].dtype.itemsize for k in ("frames", "observations", "actions", "env_rewards",
-                                                                   "success", "labels"))
+            raw += sum(
+                f[k].size * f[k].dtype.itemsize
+                for k in ("frames", "observations", "actions", "env_rewards", "success", "labels")
+            )
         for i, pol in enumerate(data.policy):
             _, rows = data.episode_slices(i)
             lab = np.bincount(data.labels[rows], minlength=len(names))
@@ -759,8 +776,19 @@ def summarize(directory: str | Path) -> DatasetSummary:
             episodes += 1
             transitions += t
     return DatasetSummary(
-        directory=directory, manifest=manifest, label_names=names, shards=len(shards), skipped_shards=skipped,
-        episodes=episodes, transitions=transitions, frames=frames, bytes=nbytes, raw_bytes=raw,
-        label_counts=label_counts, policy_counts=policy_counts, policy_episodes=policy_eps,
-        policy_success={p: policy_succ[p] / policy_eps[p] for p in policy_eps}, crosstab=cross,
+        directory=directory,
+        manifest=manifest,
+        label_names=names,
+        shards=len(shards),
+        skipped_shards=skipped,
+        episodes=episodes,
+        transitions=transitions,
+        frames=frames,
+        bytes=nbytes,
+        raw_bytes=raw,
+        label_counts=label_counts,
+        policy_counts=policy_counts,
+        policy_episodes=policy_eps,
+        policy_success={p: policy_succ[p] / policy_eps[p] for p in policy_eps},
+        crosstab=cross,
     )

@@ -141,7 +141,7 @@ def make_env(
     if spec.env_name not in metaworld.ALL_V3_ENVIRONMENTS:
         known = sorted(metaworld.ALL_V3_ENVIRONMENTS)
         close = difflib.get_close_matches(spec.env_name, known, n=1)
-        hint = f" (did you mean env = \"{close[0]}\"?)" if close else ""
+        hint = f' (did you mean env = "{close[0]}"?)' if close else ""
         raise ValueError(
             f"task {spec.name} ({spec.source}): env {spec.env_name!r} is not a Metaworld v3 environment{hint}; "
             f"known: {', '.join(known)}"

@@ -61,4 +61,3 @@ def read_split(
     render = RenderConfig(size=int(parts[0][0].shape[1]), camera=str(camera))
     pairs = PairSet.from_episodes(parts, render, ds.task.name)
     return pairs.with_reversed(np.concatenate(back)) if reversed_pairs else pairs
-

@@ -39,8 +39,12 @@ def scores(y: np.ndarray, pred: np.ndarray, names: Sequence[str]) -> dict[str, A
         "macro_f1": float(f1[present].mean()) if present.any() else float("nan"),
         "majority_rate": float(support.max() / n) if n else float("nan"),
         "per_class": {
-            name: {"precision": float(precision[i]), "recall": float(recall[i]), "f1": float(f1[i]),
-                   "support": int(support[i])}
+            name: {
+                "precision": float(precision[i]),
+                "recall": float(recall[i]),
+                "f1": float(f1[i]),
+                "support": int(support[i]),
+            }
             for i, name in enumerate(names)
         },
         "confusion": cm.tolist(),
@@ -96,8 +100,15 @@ def plot_confusion(cm: np.ndarray, names: Sequence[str], path: str | Path, title
     im = ax.imshow(frac, cmap="Blues", vmin=0, vmax=1)
     for i in range(k):
         for j in range(k):
-            ax.text(j, i, f"{frac[i, j]:.2f}\n({cm[i, j]})", ha="center", va="center", fontsize=8,
-                    color="white" if frac[i, j] > 0.5 else "black")
+            ax.text(
+                j,
+                i,
+                f"{frac[i, j]:.2f}\n({cm[i, j]})",
+                ha="center",
+                va="center",
+                fontsize=8,
+                color="white" if frac[i, j] > 0.5 else "black",
+            )
     ax.set_xticks(range(k), names, rotation=30, ha="right")
     ax.set_yticks(range(k), names)
     ax.set_xlabel("predicted (image model)")

@@ -71,8 +71,16 @@ class _ImageReward:
     needs_frames = True
     kind = ""
 
-    def __init__(self, task: TaskSpec, model: str | Path | None = None, device: str = "auto", batch_size: int = 256,
-                 threads: int | None = None, precision: str = "fp32", **refresh: Any) -> None:
+    def __init__(
+        self,
+        task: TaskSpec,
+        model: str | Path | None = None,
+        device: str = "auto",
+        batch_size: int = 256,
+        threads: int | None = None,
+        precision: str = "fp32",
+        **refresh: Any,
+    ) -> None:
         if model is None:
             raise ValueError(f"the {self.name!r} reward needs a trained image model: model=CKPT (--model CKPT)")
         leftover = sorted(k for k in refresh if not k.startswith("refresh_"))
@@ -102,8 +110,10 @@ class _ImageReward:
 
     def describe(self) -> str:
         c = self.classifier.card
-        return (f"{self.name}: {self.model_path} ({c.model.arch} @ {c.model.image_size} px, "
-                f"{c.render.size} px '{c.render.camera}' frames; {c.pretrained.describe()})")
+        return (
+            f"{self.name}: {self.model_path} ({c.model.arch} @ {c.model.image_size} px, "
+            f"{c.render.size} px '{c.render.camera}' frames; {c.pretrained.describe()})"
+        )
 
     def _similarities(self, batch: Transitions, *which: str) -> np.ndarray:
         """The classifier's similarities for the frames ``which`` of the batch."""
@@ -125,8 +135,10 @@ class _ImageReward:
             f = getattr(batch, w)
             if f is None:
                 r = self.render_config
-                raise ValueError(f"the {self.name!r} reward needs {w} in the batch (render the env: "
-                                 f"render={{'size': {r.size}, 'camera': '{r.camera}'}})")
+                raise ValueError(
+                    f"the {self.name!r} reward needs {w} in the batch (render the env: "
+                    f"render={{'size': {r.size}, 'camera': '{r.camera}'}})"
+                )
             out.append(np.asarray(f))
         return out
 

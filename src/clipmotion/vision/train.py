@@ -367,8 +367,10 @@ def finetune(
         raise ValueError(f"the training pairs contain only class(es) {np.unique(y_train).tolist()}; need at least 2")
     model_cfg = ModelConfig(config.arch, config.image_size, config.frames)
     card, pretrained, state, saved = _start(task, model_cfg, train.render, config, out, resume)
-    log(f"image model: {model_cfg.arch} @ {model_cfg.image_size} px, {model_cfg.frames} frame(s), "
-        f"{'resumed from ' + str(_resume_path(out)) + '; initial ' if state else ''}{pretrained.describe()}")
+    log(
+        f"image model: {model_cfg.arch} @ {model_cfg.image_size} px, {model_cfg.frames} frame(s), "
+        f"{'resumed from ' + str(_resume_path(out)) + '; initial ' if state else ''}{pretrained.describe()}"
+    )
     torch.manual_seed(config.seed)
     initial = pretrained if state is None else PretrainedSource("none")  # a resumed run loads its own weights
     model = ImageCLIP.build(model_cfg, train.render, initial).to(device)
@@ -434,10 +436,12 @@ def _epoch_row(
 
 
 def _epoch_message(row: dict[str, Any], epochs: int) -> str:
-    return (f"epoch {row['epoch']}/{epochs}: train loss {row['train_loss']:.4f} acc {row['train_accuracy']:.3f} | "
-            f"val loss {row['val_loss']:.4f} acc {row['val_accuracy']:.3f} macro-F1 {row['val_macro_f1']:.3f} "
-            f"(majority {row['val_majority_rate']:.3f}) | {row['train_pairs_per_s']:.0f} pairs/s, "
-            f"{row['seconds']:.0f} s")
+    return (
+        f"epoch {row['epoch']}/{epochs}: train loss {row['train_loss']:.4f} acc {row['train_accuracy']:.3f} | "
+        f"val loss {row['val_loss']:.4f} acc {row['val_accuracy']:.3f} macro-F1 {row['val_macro_f1']:.3f} "
+        f"(majority {row['val_majority_rate']:.3f}) | {row['train_pairs_per_s']:.0f} pairs/s, "
+        f"{row['seconds']:.0f} s"
+    )
 
 
 def _training_record(
