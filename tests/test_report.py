@@ -362,3 +362,41 @@ def test_report_has_the_task_by_task_claim_table(runs, tmp_path):
     assert len(rows) == 2
     assert rows[0].startswith("| button-press-v3 | CLIP-Motion (state) | 5 / 5 | 150K | 0.90 / 0.50 | 1.00 [1.00, 1.0")
     assert rows[0].endswith("| higher | faster | **holds** |")
+
+
+def _planned(run, steps):
+    config = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**config, "steps": steps}))
+    return run
+
+
+def test_an_unfinished_run_is_left_out_and_listed_not_cutting_its_groups_budget(runs, tmp_path, capsys):
+    """One seed still running (50K of 150K) would cut its group's common budget to 50K and turn
+    a claim that holds at 150K into "not shown"."""
+    running = _planned(make_run(runs, "button-press-v3", "motion-state", 7, [0.0], samples=POINTS[:1]), POINTS[-1])
+    _planned(runs / "button-press-v3" / "motion-state" / "seed0", POINTS[-1])  # finished: kept
+    groups = load_groups(runs)
+    assert groups[("button-press-v3", "motion-state")].seeds == list(range(len(OFFSETS)))
+    left: list = []
+    load_groups(runs, include_unfinished=True, left_out=left)
+    assert left == []
+    text = write_report(runs, tmp_path / "out", reps=50).read_text()
+    assert "**Left out: 1 unfinished run(s)**" in text
+    assert "- `button-press-v3/motion-state/seed7`: 50,000 of 150,000 samples" in text
+    claim = "| button-press-v3 | CLIP-Motion (state) | 5 / 5 | 150K |"
+    assert claim in text and "**holds**" in next(line for line in text.splitlines() if line.startswith(claim))
+    kept = write_report(runs, tmp_path / "kept", reps=50, include_unfinished=True).read_text()
+    assert "Left out" not in kept and "| button-press-v3 | CLIP-Motion (state) | 6 / 5 | 50K |" in kept
+
+    from clipmotion.cli import main
+
+    assert main(["report", str(runs), "--out", str(tmp_path / "cli")]) == 0
+    assert f"left out (unfinished, 50,000 of 150,000 samples): {running}" in capsys.readouterr().out
+
+
+def test_a_folder_of_unfinished_runs_only_says_how_to_report_them(tmp_path):
+    root = tmp_path / "runs"
+    _planned(make_run(root, "button-press-v3", "default", 0, [0.0, 0.2], samples=POINTS[:2]), 500_000)
+    with pytest.raises(ReportError, match=r"no finished run \(1 evaluated short.*--include-unfinished"):
+        write_report(root, tmp_path / "out", reps=20)
+    assert write_report(root, tmp_path / "out", reps=20, include_unfinished=True).is_file()

@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baseline", default="default",
                    help="the group the others are compared with (probability of improvement); with --split "
                         "a labelled one, e.g. 'motion-state (precision=fp32)' (default %(default)s)")  # fmt: skip
+    p.add_argument("--include-unfinished", action="store_true",
+                   help="also report runs evaluated short of their config's steps (still running or stopped); "
+                        "by default they are left out and listed")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -33,7 +36,11 @@ def _fields(text: str) -> tuple[str, ...]:
 
 
 def run(args: argparse.Namespace) -> int:
+    left_out: list = []
     path = write_report(args.runs, args.out, args.metric, args.anchors, seed=args.seed, reps=args.bootstrap,
-                        split=args.split, baseline=args.baseline)  # fmt: skip
+                        split=args.split, baseline=args.baseline,
+                        include_unfinished=args.include_unfinished, left_out=left_out)  # fmt: skip
+    for c in left_out:
+        print(f"left out (unfinished, {c.progress()}): {c.source}")
     print(f"wrote {path} and its plots in {path.parent}")
     return 0

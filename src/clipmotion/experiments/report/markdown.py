@@ -10,7 +10,7 @@ import numpy as np
 
 from clipmotion.experiments.report.anchors import ANCHOR_ALGOS, anchor_curve
 from clipmotion.experiments.report.plots import plot_aggregate, plot_curves, plot_profiles
-from clipmotion.experiments.report.runs import Group, ReportError, load_groups
+from clipmotion.experiments.report.runs import Curve, Group, ReportError, load_groups
 from clipmotion.experiments.report.stats import (
     THRESHOLD,
     Aggregate,
@@ -73,8 +73,13 @@ def write_report(
     reps: int = 1000,
     split: Sequence[str] = (),
     baseline: str = "default",
+    include_unfinished: bool = False,
+    left_out: list[Curve] | None = None,
 ) -> Path:
     """Write ``REPORT.md`` and its PNGs into ``out`` (default: ``root``); returns the report path.
+
+    Runs evaluated short of their config's ``steps`` (still running, or stopped) are left out and
+    listed in the report (and appended to ``left_out`` when given), unless ``include_unfinished``.
 
     ``split``: dotted config fields (``agent.precision``) whose values split a (task, reward)
     into separate groups, drawn and tabled side by side as if they were rewards.
@@ -89,8 +94,14 @@ def write_report(
     root = Path(root)
     out = Path(out) if out else root
     out.mkdir(parents=True, exist_ok=True)
-    groups = load_groups(root, metric, split)
+    left_out = [] if left_out is None else left_out
+    groups = load_groups(root, metric, split, include_unfinished, left_out)
     if not groups:
+        if left_out:
+            raise ReportError(
+                f"{root}: no finished run ({len(left_out)} evaluated short of their steps: still running or "
+                "stopped); include_unfinished (--include-unfinished) reports on them as they are"
+            )
         raise ReportError(f"{root}: no run has an evaluation yet")
     labels = sorted({r for _, r in groups})
     if baseline != "default" and baseline not in labels:
@@ -111,6 +122,7 @@ def write_report(
     table = _Table(stats)
     lines = [
         *_intro_lines(root, metric, stats, seed, reps, split),
+        *_left_out_lines(left_out, root),
         *_improvement_lines(gains, baseline),
         *_claim_lines(claims, baseline),
         *_curve_lines(curves_png),
@@ -155,6 +167,25 @@ def _intro_lines(
         f"(rliable, {reps} replicates, seed {seed}); with one seed the interval is the point itself.",
         "",
         *split_line,
+    ]
+
+
+def _left_out_lines(left_out: list[Curve], root: Path) -> list[str]:
+    """The unfinished runs the report leaves out (none: no lines, so finished folders' reports
+    read as before)."""
+    if not left_out:
+        return []
+
+    def where(c: Curve) -> str:
+        run = c.source.relative_to(root) if c.source.is_relative_to(root) else c.source
+        return f"- `{run}`: {c.progress()}"
+
+    return [
+        f"**Left out: {len(left_out)} unfinished run(s)**, evaluated short of their config's `steps` "
+        "(still running, or stopped early; `--include-unfinished` keeps them):",
+        "",
+        *(where(c) for c in sorted(left_out, key=lambda c: str(c.source))),
+        "",
     ]
 
 

@@ -30,6 +30,18 @@ class Curve:
     samples: np.ndarray
     success: np.ndarray
     source: Path
+    planned: int | None = None
+    """The samples the run was started (or last resumed) to reach: its config's ``steps``."""
+
+    @property
+    def unfinished(self) -> bool:
+        """Evaluated short of its planned samples: still running, or stopped before the end."""
+        return self.planned is not None and (len(self.samples) == 0 or int(self.samples[-1]) < self.planned)
+
+    def progress(self) -> str:
+        """The last evaluation against the plan, e.g. "10,000 of 100,000 samples"."""
+        done = f"{int(self.samples[-1]):,}" if len(self.samples) else "no evaluation yet"
+        return f"{done} of {self.planned:,} samples" if self.planned is not None else done
 
 
 @dataclass
@@ -129,7 +141,9 @@ def read_run(run: Path, metric: str = "success_rate", split: Sequence[str] = ())
     if len(s) and not np.all((s >= 0) & (s <= 1)):
         raise ReportError(f"{metrics_path}: {metric} must lie in [0, 1]")
     reward = split_label(str(config["reward"]), config, split, config_path)
-    return Curve(str(config["task"]), reward, int(config["seed"]), np.array(samples), s, run)
+    steps = config.get("steps")
+    planned = int(steps) if isinstance(steps, int) and not isinstance(steps, bool) else None
+    return Curve(str(config["task"]), reward, int(config["seed"]), np.array(samples), s, run, planned)
 
 
 def _reward_options(run: Path) -> dict[str, Any]:
@@ -151,7 +165,18 @@ def find_runs(root: Path) -> list[Path]:
     return runs
 
 
-def load_groups(root: Path, metric: str = "success_rate", split: Sequence[str] = ()) -> dict[tuple[str, str], Group]:
+def load_groups(
+    root: Path,
+    metric: str = "success_rate",
+    split: Sequence[str] = (),
+    include_unfinished: bool = False,
+    left_out: list[Curve] | None = None,
+) -> dict[tuple[str, str], Group]:
+    """The runs below ``root`` grouped by (task, reward[, split values]).
+
+    A run evaluated short of its config's ``steps`` (still running, or stopped) is left out unless
+    ``include_unfinished``: one run at 10K of 100K would otherwise cut its whole group's common
+    budget to 10K. Left-out runs are appended to ``left_out`` when given."""
     if metric not in SUCCESS_METRICS:
         raise ReportError(f"unknown metric {metric!r}; allowed: {', '.join(SUCCESS_METRICS)}")
     groups: dict[tuple[str, str], Group] = {}
@@ -162,6 +187,10 @@ def load_groups(root: Path, metric: str = "success_rate", split: Sequence[str] =
             raise ReportError(f"{root}: no run has {name!r} to split by (no reward takes option {key!r})")
     for run in runs:
         c = read_run(run, metric, split)
+        if c.unfinished and not include_unfinished:
+            if left_out is not None:
+                left_out.append(c)
+            continue
         if len(c.samples) == 0:
             continue  # started, not yet evaluated
         g = groups.setdefault((c.task, c.reward), Group(c.task, c.reward))
