@@ -67,7 +67,9 @@ class DDPGConfig:
     the actor's gradient through it, (1 − tanh²u)·∂Q/∂a, vanishes: a policy that commands ±1.00 for
     whole episodes (the failing pick-place agents' gripper, ``results/grid-500k/pick-place-gripper-probe.md``)
     cannot be moved by Q any more. ``action_l2`` cannot pull it back either (its gradient has the same
-    factor); this penalty's gradient, 2λᵤu, grows with |u|. Not yet measured on learning curves."""
+    factor); this penalty's gradient, 2λᵤu, grows with |u|. Measured on pick-place alone at 500K
+    (``results/preact-500k``, λᵤ = 0.001): the default reward 1.0 on 3/3 seeds (0.70 without),
+    motion-progress 0.33 (0.67 without)."""
     std_init: float = 0.5
     """Exploration std at sample 0."""
     std_final: float = 0.1
