@@ -91,7 +91,9 @@ def random_scene_states(task_name: str, rng: np.random.Generator, length: int) -
     return base
 
 
-@pytest.mark.parametrize("options", [{}, {"grip_gated": True}, {"grasp_closing": False}, {"reach_open": True}])
+@pytest.mark.parametrize(
+    "options", [{}, {"grip_gated": True}, {"grasp_closing": False}, {"reach_open": True}, {"stage_pay": 1.0}]
+)
 @pytest.mark.parametrize("task_name", PAPER_TASKS)
 def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str, options: dict) -> None:
     task = load_task(task_name)
@@ -108,11 +110,12 @@ def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_
         loop = Transitions(states[:-1], states[1:])
         stay = Transitions(np.repeat(states[:1], length, 0), np.repeat(states[:1], length, 0))
         goal_steps = task.goal.holds(task.scene(raw[1:]))
-        shaping = exact.rewards(loop).astype(np.float64) - exact.goal_reward * goal_steps
+        per_step = exact.goal_reward * goal_steps + exact.stage_pay * stage / task.n  # stage_pay: same every step
+        shaping = exact.rewards(loop).astype(np.float64) - per_step
         assert abs(shaping.sum()) < 1e-5  # γ = 1: the shaping part telescopes to exactly 0
         if not goal_steps.any():
             assert exact.rewards(loop).sum() <= exact.rewards(stay).sum() + 1e-5
-        shaping_d = discounted.rewards(loop).astype(np.float64) - discounted.goal_reward * goal_steps
+        shaping_d = discounted.rewards(loop).astype(np.float64) - per_step
         assert shaping_d.sum() <= 1e-5  # γ < 1: Φ ≥ 0, so a loop's shaping sums to ≤ 0
 
 
@@ -180,6 +183,32 @@ def test_without_grasp_closing_closing_pays_nothing_and_grasping_pays_the_stage(
         ProgressReward(task, grasp_closing="no")
     from_cli = make_reward("motion-progress", task, grasp_closing=option_value("false"))
     assert from_cli.grasp_closing is False
+
+
+@pytest.mark.parametrize(("task_name", "probe"), [("drawer-open-v3", hook_and_back_off),
+                                                  ("plate-slide-side-v3", reach_and_retreat)])  # fmt: skip
+def test_stage_pay_pays_the_stage_every_step_and_a_farming_loop_no_more_than_staying(task_name: str, probe) -> None:
+    task = load_task(task_name)
+    plain, paid = ProgressReward(task), ProgressReward(task, stage_pay=option_value("1.0"))
+    states = episode(task_name, probe)
+    batch = Transitions(states[:-1], states[1:])
+    stages = plain.tracker.split(states[1:])[1]
+    # exactly the stage reached after each step, as a fraction of the sequence, on top of motion-progress
+    np.testing.assert_allclose(paid.rewards(batch) - plain.rewards(batch), stages / task.n, atol=1e-5)
+    # the probe's loops: each pays what standing still at its stage pays (p·k/n a step), and nothing more
+    for start in (40, 60, 80):
+        loop = slice(start, start + PERIOD)
+        idle = stages[loop] / task.n
+        assert np.all(stages[loop] == stages[40]) and stages[40] < task.n
+        assert float(paid.rewards(batch)[loop].sum() - idle.sum()) <= 0.01
+    # the expert, who goes on to the goal, still earns the most. The pay rewards reaching a stage early,
+    # and the probe reaches its stage sooner than the careful expert, so on drawer-open (goal at the end
+    # of 100 steps) the margin narrows: 54.98 against 48.50, where it is 14.73 against 2.25 without the pay
+    expert = ExpertPolicy(task)
+    best = episode(task_name, lambda o, t: expert.act(o))
+    assert paid.rewards(Transitions(best[:-1], best[1:])).sum() > paid.rewards(batch).sum() + 5.0
+    with pytest.raises(ValueError, match="'stage_pay' must be a finite number >= 0.0"):
+        ProgressReward(task, stage_pay=-1.0)
 
 
 def test_reach_open_pays_an_open_gripper_while_reaching_and_only_before_a_grasp() -> None:

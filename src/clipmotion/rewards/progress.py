@@ -22,7 +22,8 @@ The reward, for a task with motions ``1..n-1`` and the goal state ``n``:
   pull and slide; object → target for the goal). At the goal stage ``ψ`` stays the goal
   object's closeness to the goal, so an agent that has reached the goal and lets it go
   again (the drawer rolls back) loses potential and regains it by going back;
-* **reward** ``r = g · [label = n] + γ · Φ(s', k') − Φ(s, k)``.
+* **reward** ``r = g · [label = n] + γ · Φ(s', k') − Φ(s, k)`` (+ ``p · k' / n`` with the
+  ``stage_pay`` option, off by default: a per-step pay for the stage reached).
 
 What follows from it:
 
@@ -36,7 +37,8 @@ What follows from it:
 * moving backwards within a stage (the drawer pushed back in) costs exactly what
   moving forwards paid;
 * only the goal pays per step (``g`` = 1 by default), so lingering anywhere short of
-  it earns nothing, and with ``γ < 1`` costs ``(1 − γ)·Φ`` a step;
+  it earns nothing, and with ``γ < 1`` costs ``(1 − γ)·Φ`` a step (with ``stage_pay``,
+  each stage pays ``p · k / n`` a step, the same in every state of it, the goal's the most);
 * Ng et al.: with ``γ`` equal to the agent's discount, the optimal policy is that of the
   sparse reward ``g · [goal]`` — the shaping only makes it easier to find.
 
@@ -135,7 +137,22 @@ class ProgressReward:
     Options: ``discount`` γ of the shaping (1 by default, see below), ``goal_reward`` g
     paid on every goal step, ``stage_value`` w of one stage, ``scale`` σ (metres) of
     the closeness ``exp(−d/σ)``, ``grip_gated`` (false by default), ``grasp_closing``
-    (true by default) and ``reach_open`` (false by default).
+    (true by default), ``reach_open`` (false by default) and ``stage_pay`` p (0 by default).
+
+    ``stage_pay``: every step also pays ``p · k' / n``, the stage reached after it as a
+    fraction of the sequence (the goal stage pays ``p`` a step, on top of ``g``). Why: the
+    paper's ``motion-state``, which pays ``I / n`` on every step that follows motion ``I``,
+    learns ``pick-place`` fastest at 500K (``results/grid-500k``: 3/3 seeds at 80%, median
+    190K, against motion-progress's 2/3 at 430K). Its per-step pay for being further along
+    is a dense signal that the potential gives only once, when a stage is reached (and, at
+    ``γ = 1``, as ``(1 − γ_a)·Φ``, a hundredth of it). Paying the *stage* instead of the
+    *label* keeps that signal without the cycles: the stage never falls within an episode,
+    so a loop of states that returns to its start keeps one stage throughout and earns
+    exactly what staying put at that stage earns — repeating a motion pays nothing more.
+    Of the per-step terms, only one that depends on the stage alone has that property
+    (a term of the state, such as ``Φ(s')`` itself, pays a loop through better states more
+    than staying at its start). Reaching stage ``k + 1`` one step earlier is worth ``p / n``
+    on every step left, so progress still pays and the goal still pays the most.
 
     ``grip_gated``: the grasp and object motions' ψ (and, after a last object motion, the
     goal-next stage's) become ``c_grip · (½ + ½·term)`` instead of ``½·c_grip + ½·term``,
@@ -197,9 +214,11 @@ class ProgressReward:
         grip_gated: bool = False,
         grasp_closing: bool = True,
         reach_open: bool = False,
+        stage_pay: float = 0.0,
     ) -> None:
         for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
-                                ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9)):  # fmt: skip
+                                ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9),
+                                ("stage_pay", stage_pay, 0.0)):  # fmt: skip
             if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < low:
                 raise ValueError(f"motion-progress option {key!r} must be a finite number >= {low}, got {value!r}")
         if discount > 1:
@@ -212,6 +231,7 @@ class ProgressReward:
         self.labeller = self.tracker.labeller
         self.discount, self.goal_reward = float(discount), float(goal_reward)
         self.stage_value, self.scale = float(stage_value), float(scale)
+        self.stage_pay = float(stage_pay)
         self.grip_gated, self.grasp_closing, self.reach_open = grip_gated, grasp_closing, reach_open
         self._open_reaches = _reaches_before_a_grasp(task.motions) if reach_open else frozenset()
         """Stages whose ψ counts the gripper's openness (``reach_open``)."""
@@ -273,11 +293,14 @@ class ProgressReward:
         return self.stage_value * (stage + self.progress(self.task.scene(obs), stage))
 
     def rewards(self, batch: Transitions) -> np.ndarray:
-        next_obs, _ = self.tracker.split(batch.next_obs)
+        next_obs, next_stage = self.tracker.split(batch.next_obs)
         next_obs = np.asarray(next_obs, dtype=np.float64).reshape(-1, self.task.obs_dim)
         goal = self.task.goal.holds(self.task.scene(next_obs))  # label n: the goal holds on s'
         shaping = self.discount * self.potential(batch.next_obs) - self.potential(batch.obs)
-        return (self.goal_reward * goal + shaping).astype(np.float32)
+        reward = self.goal_reward * goal + shaping
+        if self.stage_pay:
+            reward = reward + self.stage_pay * np.asarray(next_stage).reshape(-1) / self.task.n
+        return reward.astype(np.float32)
 
 
 def episode_rewards(model: object, states: np.ndarray, env_rewards: np.ndarray | None = None) -> np.ndarray:
