@@ -7,7 +7,8 @@ samples, 5K for ``refresh5k``: the model measured on the transitions the agent c
 *before* any fine-tuning on them) and draws, per task and reward, the reward gap (model's
 mean per-step reward minus the state labeller's) and the model's accuracy against the
 state labels, for ``measure`` (never fine-tuned), ``refresh`` (fine-tuned after each row) and
-``refresh5k`` (fine-tuned after each row, twice as often with half the steps each).
+``refresh5k`` (fine-tuned after each row, twice as often with half the steps each) and
+``refresh-pool`` (as ``refresh``, from a pool of all the run's agent transitions).
 ``refresh.md`` lists the same numbers. The models are RANDOMLY INITIALISED.
 """
 
@@ -17,7 +18,7 @@ import csv
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-COLOURS = {"measure": "tab:red", "refresh": "tab:green", "refresh5k": "tab:blue"}
+COLOURS = {"measure": "tab:red", "refresh": "tab:green", "refresh5k": "tab:blue", "refresh-pool": "tab:purple"}
 
 
 def read_logs(root: Path = HERE) -> dict[tuple[str, str, str, str], list[dict[str, float]]]:

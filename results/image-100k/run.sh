@@ -8,6 +8,8 @@
 #   ARM=refresh  refresh_steps=100 at lr 1e-4: then fine-tuned on them (on-policy refresh)
 #   ARM=refresh5k  refresh_every=5000, refresh_steps=50 at lr 1e-4: refreshed twice as often, with
 #                  the same fine-tuning steps per sample as ARM=refresh (measured every 5K samples)
+#   ARM=refresh-pool  ARM=refresh with a pool of every agent transition (refresh_capacity=100000, the
+#                  whole run) in place of the newest 20K: the same fine-tuning steps, nothing forgotten
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
@@ -18,7 +20,8 @@ case $ARM in
   measure) OPTS="--reward-option refresh_steps=0" ;;
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
   refresh5k) EVERY=5000 OPTS="--reward-option refresh_steps=50 --reward-option refresh_lr=1e-4" ;;
-  *) echo "ARM must be measure, refresh or refresh5k, got $ARM" >&2; exit 2 ;;
+  refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
+  *) echo "ARM must be measure, refresh, refresh5k or refresh-pool, got $ARM" >&2; exit 2 ;;
 esac
 OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)
