@@ -373,15 +373,55 @@ def test_on_policy_refresh_measures_the_agents_transitions_then_fine_tunes(train
     assert all(torch.equal(kept[k], original[k]) for k in original)
     # the first chunk was scored by the same, untouched model in both runs
     assert measured.refresher.history[0]["accuracy"] == rows[0]["accuracy"]
-    # a run whose model was fine-tuned cannot resume (its refreshed weights are not checkpointed);
-    # a measure-only run can
-    from clipmotion.experiments.run_dir import RunDir
-    from clipmotion.experiments.trainer import TrainConfig, Trainer, _check_resumable_reward
+    # only the fine-tuning reads the frames: a measure-only pool keeps the labels alone
+    assert measured.refresher._frames == [] and len(refreshed.refresher._frames) == 300
 
-    with pytest.raises(ValueError, match=r"cannot resume .*refresh_steps=3.*rerun it from the start"):
-        Trainer.resume(tmp_path / "refresh")
-    measure_run = RunDir.open(tmp_path / "measure")
-    _check_resumable_reward(TrainConfig.from_dict(measure_run.read_config()), measure_run)
+
+def test_a_refreshing_run_resumed_from_a_checkpoint_is_the_uninterrupted_run(trained, tmp_path):
+    """Killed after its checkpoint at 200 samples, a run whose reward fine-tunes itself resumes with the
+    fine-tuned weights, optimiser, pool and log window, and ends as the run that was never stopped."""
+    import shutil
+
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.run_dir import CheckpointError
+    from clipmotion.experiments.trainer import TrainConfig, Trainer
+
+    path, _, _ = trained
+    options = {"model": str(path), "refresh_every": 150, "refresh_steps": 3, "refresh_batch_size": 16}
+    cfg = TrainConfig(task=TASK.name, reward="motion-image", reward_options=options, steps=300, episode_steps=50,
+                      updates_per_episode=2, warmup_samples=100, batch_size=32, eval_every=100, eval_episodes=1,
+                      eval_horizon=50, keep_replay=2, agent=DDPGConfig(hidden_dim=32, feature_dim=16))  # fmt: skip
+    whole = Trainer.create(cfg, tmp_path / "whole")
+    whole.train()
+    final_weights = whole.sampler.workers[0].reward_model.classifier.model.state_dict()
+    whole.close()
+    ckpts = tmp_path / "whole" / "checkpoints"
+    assert sorted(p.name for p in (ckpts / "ckpt-000000200").iterdir()) == [
+        "agent.pt", "replay.npz", "reward-0.pt", "state.json"]  # fmt: skip
+    assert not (ckpts / "ckpt-000000100" / "reward-0.pt").exists()  # pruned with the replay buffer
+
+    crashed = tmp_path / "crashed"  # the same run, killed after its checkpoint at 200 samples
+    shutil.copytree(tmp_path / "whole", crashed)
+    shutil.rmtree(crashed / "checkpoints" / "ckpt-000000300")
+    (crashed / "checkpoints" / "latest").write_text("ckpt-000000200")
+    log = crashed / "refresh.csv"
+    log.write_text(log.read_text() + "9,999,1,1,1,1,1,1,0,1,3,0\n")  # a row written after the checkpoint
+    resumed = Trainer.resume(crashed)
+    # the log is cut back to the checkpoint's refreshes: one, at 150 samples, with 50 samples pending
+    assert [line.split(",")[1] for line in log.read_text().splitlines()[1:]] == ["150"]
+    resumed.train()
+    weights = resumed.sampler.workers[0].reward_model.classifier.model.state_dict()
+    resumed.close()
+    assert log.read_text() == (tmp_path / "whole" / "refresh.csv").read_text()  # refreshes at 150 and 300
+    assert all(torch.equal(weights[k], final_weights[k]) for k in final_weights)
+    strip = [{k: v for k, v in row.items() if k != "wall_s"} for row in whole.run.read_metrics()]
+    assert [{k: v for k, v in row.items() if k != "wall_s"} for row in resumed.run.read_metrics()] == strip
+
+    # a checkpoint without the refresh state (written before it was kept) cannot be resumed
+    (crashed / "checkpoints" / "ckpt-000000300" / "reward-0.pt").unlink()
+    (crashed / "checkpoints" / "ckpt-000000200" / "reward-0.pt").unlink()
+    with pytest.raises(CheckpointError, match=r"no reward-<worker>\.pt, the refreshed image reward's state"):
+        Trainer.resume(crashed, steps=400)
 
 
 def test_refresh_options_are_checked():

@@ -12,6 +12,8 @@
           agent.pt                 networks, optimisers, torch RNG (torch.load(weights_only=True))
           state.json               step counters, metrics rows, numpy RNG states
           replay.npz               the replay buffer (only in the newest ``keep_replay``)
+          reward-<worker>.pt       an image reward's on-policy refresh state (fine-tuned weights,
+                                   pool …; only for a refreshing reward, and only where replay.npz is)
 
 Every file is written to a temporary name and renamed into place, and a checkpoint folder
 is renamed into place only when complete, so a ``kill -9`` leaves either the old or the
@@ -43,6 +45,8 @@ METRICS = "metrics.csv"
 CHECKPOINTS = "checkpoints"
 LATEST = "latest"
 AGENT, STATE, REPLAY = "agent.pt", "state.json", "replay.npz"
+REWARD_STATE = "reward-{worker}.pt"
+"""A sampler worker's refresh state (:meth:`clipmotion.vision.refresh.Refresher.state_dict`)."""
 T = TypeVar("T")
 
 
@@ -170,11 +174,18 @@ class RunDir:
 
     # ------------------------------------------------------------ checkpoints
     def save_checkpoint(
-        self, samples: int, agent_state: dict, state: dict[str, Any], save_replay: Any, keep_replay: int = 1
+        self,
+        samples: int,
+        agent_state: dict,
+        state: dict[str, Any],
+        save_replay: Any,
+        keep_replay: int = 1,
+        reward_states: list[dict[str, Any] | None] | None = None,
     ) -> Path:
         """Write ``ckpt-<samples>/`` atomically, point ``latest`` at it, prune old replay buffers.
 
-        ``save_replay(path)`` writes the replay buffer.
+        ``save_replay(path)`` writes the replay buffer; ``reward_states`` (one per sampler worker,
+        ``None`` for a worker without one) go to ``reward-<worker>.pt`` and are pruned with it.
         """
         final = self.checkpoints / checkpoint_name(samples)
         tmp = Path(tempfile.mkdtemp(dir=self.checkpoints, prefix=".tmp-"))
@@ -182,6 +193,9 @@ class RunDir:
             torch.save(agent_state, tmp / AGENT)
             (tmp / STATE).write_text(json.dumps(state))
             save_replay(tmp / REPLAY)
+            for worker, reward_state in enumerate(reward_states or []):
+                if reward_state is not None:
+                    torch.save(reward_state, tmp / REWARD_STATE.format(worker=worker))
             for f in tmp.iterdir():
                 with open(f, "rb") as fh:
                     os.fsync(fh.fileno())
@@ -194,6 +208,8 @@ class RunDir:
         atomic_write(self.checkpoints / LATEST, final.name.encode())
         for old in self.list_checkpoints()[:-keep_replay] if keep_replay > 0 else self.list_checkpoints():
             (old / REPLAY).unlink(missing_ok=True)
+            for reward_file in old.glob(REWARD_STATE.format(worker="*")):
+                reward_file.unlink()
         return final
 
     def remove_partial_checkpoints(self) -> list[Path]:

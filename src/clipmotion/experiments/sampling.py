@@ -142,6 +142,19 @@ class Worker:
         self.rng.bit_generator.state = state["rng"]
         self.policy.set_rng_state(state["noise"])
 
+    def reward_state(self) -> dict[str, Any] | None:
+        """The state of an image reward that refreshes itself (tensors, for ``torch.save``), else None."""
+        refresher = getattr(self.reward_model, "refresher", None)
+        return None if refresher is None else refresher.state_dict()
+
+    def set_reward_state(self, state: dict[str, Any] | None) -> None:
+        refresher = getattr(self.reward_model, "refresher", None)
+        if (refresher is None) != (state is None):
+            mine, theirs = ("no", "a") if refresher is None else ("a", "no")
+            raise ValueError(f"worker {self.worker_id} has {mine} refreshing reward, the checkpoint {theirs} state")
+        if refresher is not None:
+            refresher.load_state_dict(state)
+
     def close(self) -> None:
         self.env.close()
 
@@ -174,6 +187,14 @@ class InProcessSampler:
         _check_states(states, len(self.workers))
         for w, s in zip(self.workers, states, strict=True):
             w.set_state(s)
+
+    def get_reward_states(self) -> list[dict[str, Any] | None]:
+        return [w.reward_state() for w in self.workers]
+
+    def set_reward_states(self, states: list[dict[str, Any] | None]) -> None:
+        _check_states(states, len(self.workers))
+        for w, s in zip(self.workers, states, strict=True):
+            w.set_reward_state(s)
 
     def close(self) -> None:
         for w in self.workers:
@@ -211,6 +232,13 @@ class RaySampler:
         _check_states(states, len(self.actors))
         self._ray.get([a.set_state.remote(s) for a, s in zip(self.actors, states, strict=True)])
 
+    def get_reward_states(self) -> list[dict[str, Any] | None]:
+        return self._ray.get([a.reward_state.remote() for a in self.actors])
+
+    def set_reward_states(self, states: list[dict[str, Any] | None]) -> None:
+        _check_states(states, len(self.actors))
+        self._ray.get([a.set_reward_state.remote(s) for a, s in zip(self.actors, states, strict=True)])
+
     def close(self) -> None:
         for a in self.actors:
             self._ray.kill(a)
@@ -218,7 +246,7 @@ class RaySampler:
 
 def _check_states(states: list[dict[str, Any]], n: int) -> None:
     if len(states) != n:
-        raise ValueError(f"the checkpoint has the RNG states of {len(states)} workers, this run has {n}")
+        raise ValueError(f"the checkpoint has the states of {len(states)} workers, this run has {n}")
 
 
 def make_sampler(

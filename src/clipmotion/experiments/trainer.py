@@ -32,7 +32,14 @@ from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, PAPER_EPISODE_STEPS, 
 from clipmotion.experiments.evaluation import Evaluator
 from clipmotion.experiments.replay import ReplayBuffer
 from clipmotion.experiments.rewards import build_reward, observes_stage
-from clipmotion.experiments.run_dir import REPLAY, CheckpointError, RunDir, load_checkpoint, read_checkpoint_file
+from clipmotion.experiments.run_dir import (
+    REPLAY,
+    REWARD_STATE,
+    CheckpointError,
+    RunDir,
+    load_checkpoint,
+    read_checkpoint_file,
+)
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
 from clipmotion.rewards import RewardModel, counterfactual_lanes, option_value, stage_dim
 from clipmotion.seeds import eval_seed, replay_rng
@@ -200,18 +207,35 @@ def progress_bar(total: int, initial: int) -> Any:
 
 
 class LoadedCheckpoint(NamedTuple):
-    """The three files of a training checkpoint, read and checked."""
+    """The files of a training checkpoint, read and checked."""
 
     path: Path
     agent_state: dict
     state: dict[str, Any]
     buffer: ReplayBuffer
+    reward_states: dict[int, dict[str, Any]]
+    """Worker -> the refresh state of its image reward (``reward-<worker>.pt``); empty for other rewards."""
 
     @classmethod
     def read(cls, path: Path) -> LoadedCheckpoint:
-        """Read ``agent.pt``, ``state.json`` and ``replay.npz``; a damaged one is a :class:`CheckpointError`."""
+        """Read ``agent.pt``, ``state.json``, ``replay.npz`` and any ``reward-<worker>.pt``; a damaged
+        one is a :class:`CheckpointError`."""
         agent_state, state = load_checkpoint(path, STATE_KEYS)
-        return cls(path, agent_state, state, read_checkpoint_file(path / REPLAY, ReplayBuffer.load))
+        buffer = read_checkpoint_file(path / REPLAY, ReplayBuffer.load)
+        rewards = {}
+        for file in path.glob(REWARD_STATE.format(worker="*")):
+            worker = file.stem.removeprefix("reward-")
+            if not worker.isdigit():
+                continue
+            rewards[int(worker)] = read_checkpoint_file(file, _load_reward_state)
+        return cls(path, agent_state, state, buffer, rewards)
+
+
+def _load_reward_state(path: Path) -> dict[str, Any]:
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: holds a {type(state).__name__}, not a refresh state")
+    return state
 
 
 def newest_loadable_checkpoint(run: RunDir) -> LoadedCheckpoint | None:
@@ -242,6 +266,27 @@ def _with_refresh_log(options: dict[str, Any], run: RunDir) -> dict[str, Any]:
     return options
 
 
+def _check_reward_state(config: TrainConfig, loaded: LoadedCheckpoint | None) -> None:
+    """A checkpoint of a run whose image reward fine-tunes itself must hold that reward's state
+    (checkpoints written before it was kept do not); a measure-only reward resumes without it."""
+    options = config.reward_options
+    if loaded is None or loaded.reward_states or "refresh_every" not in options:
+        return
+    from clipmotion.vision.refresh import refresh_config
+
+    if refresh_config(options).steps > 0:
+        raise CheckpointError(
+            f"{loaded.path}: no {REWARD_STATE.format(worker='<worker>')}, the refreshed image reward's state "
+            "(a checkpoint written before it was kept), so the run cannot go on with the reward it had; rerun "
+            "it from the start"
+        )
+    warnings.warn(
+        f"{loaded.path}: no refresh state (an older checkpoint): the measure-only reward starts a new "
+        "measurement window, and its log counts samples from here",
+        stacklevel=3,
+    )
+
+
 def _lanes(config: TrainConfig, model: RewardModel, task: TaskSpec) -> int:
     """Copies of each episode the replay buffer stores: 1, or ``n + 1`` with counterfactual stages."""
     if not config.counterfactual_stages:
@@ -252,24 +297,6 @@ def _lanes(config: TrainConfig, model: RewardModel, task: TaskSpec) -> int:
             f"not {config.reward!r}"
         )
     return task.n + 1
-
-
-def _check_resumable_reward(config: TrainConfig, run: RunDir) -> None:
-    """An image reward that fine-tunes itself during the run (on-policy refresh) cannot be
-    resumed: its refreshed weights and pool are not in the checkpoints, and restarting from
-    the original model would silently change the reward mid-run."""
-    options = config.reward_options
-    if "refresh_every" not in options:
-        return
-    from clipmotion.vision.refresh import refresh_config
-
-    steps = refresh_config(options).steps
-    if steps > 0:
-        raise ValueError(
-            f"cannot resume {run.path}: its reward ({config.reward}) fine-tunes its model during the run "
-            f"(refresh_steps={steps}), and the refreshed weights are not checkpointed; rerun it from the "
-            "start (a measure-only reward, refresh_steps=0, resumes)"
-        )
 
 
 class Trainer:
@@ -340,14 +367,15 @@ class Trainer:
         """
         run = RunDir.open(path)
         config = TrainConfig.from_dict(run.read_config())
-        _check_resumable_reward(config, run)
         run.remove_partial_checkpoints()
         if steps is not None and steps != config.steps:
             config = TrainConfig.from_dict({**config.to_dict(), "steps": steps})
             from clipmotion.experiments.run_dir import atomic_write_json
 
             atomic_write_json(run.config_path, config.to_dict())
-        return cls(config, run, newest_loadable_checkpoint(run))
+        loaded = newest_loadable_checkpoint(run)
+        _check_reward_state(config, loaded)
+        return cls(config, run, loaded)
 
     # ------------------------------------------------------------ checkpoints
     def _state(self) -> dict[str, Any]:
@@ -363,10 +391,28 @@ class Trainer:
             "workers": self.sampler.get_state(),
         }
 
+    @property
+    def refreshes(self) -> bool:
+        """Whether the sampler's image reward measures (and may fine-tune) itself during the run."""
+        return "refresh_every" in self.config.reward_options
+
     def save_checkpoint(self) -> Path:
         return self.run.save_checkpoint(
-            self.samples, self.agent.state_dict(), self._state(), self.buffer.save, self.config.keep_replay
-        )
+            self.samples, self.agent.state_dict(), self._state(), self.buffer.save, self.config.keep_replay,
+            reward_states=self.sampler.get_reward_states() if self.refreshes else None,
+        )  # fmt: skip
+
+    def _restore_reward(self, loaded: LoadedCheckpoint) -> None:
+        """The refreshing reward's weights, pool and counters as they were, and its log cut back to them."""
+        from clipmotion.vision.refresh import write_log
+
+        if not loaded.reward_states:  # a measure-only reward's older checkpoint (_check_reward_state)
+            return
+        options = _with_refresh_log(self.config.reward_options, self.run)
+        states = [loaded.reward_states.get(i) for i in range(self.config.workers)]
+        self.sampler.set_reward_states(states)
+        rows = sorted((row for state in states if state for row in state["history"]), key=lambda r: r["samples"])
+        write_log(options["refresh_log"], rows)
 
     def _restore(self, checkpoint: Path | LoadedCheckpoint) -> None:
         loaded = checkpoint if isinstance(checkpoint, LoadedCheckpoint) else LoadedCheckpoint.read(checkpoint)
@@ -378,6 +424,8 @@ class Trainer:
             self.buffer = self.buffer.resized(self.capacity)
         self.rng.bit_generator.state = state["rng"]
         self.sampler.set_state(state["workers"])
+        if self.refreshes:
+            self._restore_reward(loaded)
         self.samples, self.episodes, self.updates = state["samples"], state["episodes"], state["updates"]
         self.wall_s = state["wall_s"]
         self.rows = state["rows"]

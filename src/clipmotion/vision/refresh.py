@@ -18,6 +18,11 @@ reward it gave against the state labeller's. ``steps=0`` only measures, which is
 ``log=PATH``, to a CSV file.
 
 With several sampler workers each worker refreshes its own copy of the model.
+
+:meth:`Refresher.state_dict` holds all a resumed run needs to go on refreshing as the
+uninterrupted run would (the fine-tuned weights, the optimiser, the pool, the window since
+the last refresh, the counters and the batch generator); the trainer keeps it in every
+checkpoint (``reward-<worker>.pt``), so a refreshing run resumes after a crash.
 """
 
 from __future__ import annotations
@@ -87,9 +92,10 @@ class Refresher:
         """Record scored transitions (their state labels, frames and the model's similarities);
         refresh when ``every`` samples have been scored since the last refresh."""
         y = self.classifier.targets(self.labeller.labels(batch.obs, batch.next_obs))
-        frames = (batch.frames, batch.next_frames) if self.classifier.card.model.frames == 2 else (batch.next_frames,)
-        stacked = np.stack([np.asarray(f) for f in frames], axis=1)  # (B, m, H, W, 3)
-        self._frames.extend(stacked)
+        if self.config.steps:  # only fine-tuning reads the frames: a measure-only pool keeps the labels
+            pair = self.classifier.card.model.frames == 2
+            frames = (batch.frames, batch.next_frames) if pair else (batch.next_frames,)
+            self._frames.extend(np.stack([np.asarray(f) for f in frames], axis=1))  # (B, m, H, W, 3)
         self._targets.extend(int(v) for v in y)
         extra = len(self._targets) - self.config.capacity
         if extra > 0:
@@ -126,10 +132,7 @@ class Refresher:
 
         model = self.classifier.model
         tokens = self.classifier.tokens.to(self.classifier.device)
-        if self._opt is None:
-            model.clip.token_embedding.requires_grad_(False)  # as in finetune
-            params = [p for p in model.parameters() if p.requires_grad]
-            self._opt = torch.optim.AdamW(params, lr=self.config.lr)
+        opt = self._optimizer()
         y_all = np.asarray(self._targets)
         counts = np.bincount(y_all, minlength=len(self.classifier.names)).astype(np.float64)
         weights = torch.from_numpy(1.0 / counts[y_all])  # class-balanced: the rare motions count
@@ -141,11 +144,54 @@ class Refresher:
                 frames = np.stack([self._frames[i] for i in idx])  # (B, m, H, W, 3)
                 x = model.pixels(*(frames[:, j] for j in range(frames.shape[1])))
                 target = torch.from_numpy(y_all[idx]).to(self.classifier.device)
-                loss, _ = train_step(model, x, target, tokens, self._opt, amp=False)
+                loss, _ = train_step(model, x, target, tokens, opt, amp=False)
                 losses.append(loss)
         finally:
             model.eval()
         return float(np.mean(losses))
+
+    def _optimizer(self) -> torch.optim.Optimizer:
+        """The refresh steps' AdamW, made on first use (the token embedding stays frozen, as in finetune)."""
+        if self._opt is None:
+            model = self.classifier.model
+            model.clip.token_embedding.requires_grad_(False)
+            self._opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=self.config.lr)
+        return self._opt
+
+    def state_dict(self) -> dict[str, Any]:
+        """Tensors and plain values (``torch.load(weights_only=True)`` reads them back): what
+        :meth:`load_state_dict` needs to go on exactly as this refresher would. A measure-only
+        refresher (``steps=0``) never changes its model, so it keeps neither weights nor frames."""
+        tuned = self.config.steps > 0
+        return {
+            "config": asdict(self.config) | {"log": None},
+            "model": self.classifier.model.state_dict() if tuned else None,
+            "optimizer": None if self._opt is None else self._opt.state_dict(),
+            "generator": self._gen.get_state(),
+            "frames": torch.from_numpy(np.stack(self._frames)) if self._frames else None,
+            "targets": torch.tensor(self._targets, dtype=torch.int64),
+            "pending": [(torch.from_numpy(sims), torch.from_numpy(y)) for sims, y in self._pending],
+            "since": self._since,
+            "samples": self._samples,
+            "history": [dict(row) for row in self.history],
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`; a state from a refresher of other settings is a ``ValueError``
+        (resuming with it would not be the run that was checkpointed)."""
+        mine = asdict(self.config) | {"log": None}
+        if state.get("config") != mine:
+            raise ValueError(f"the checkpointed refresh state has settings {state.get('config')}, this reward {mine}")
+        if state["model"] is not None:
+            self.classifier.model.load_state_dict(state["model"])
+        if state["optimizer"] is not None:
+            self._optimizer().load_state_dict(state["optimizer"])
+        self._gen.set_state(state["generator"])
+        self._frames = [] if state["frames"] is None else list(state["frames"].numpy())
+        self._targets = [int(v) for v in state["targets"].tolist()]
+        self._pending = [(sims.numpy(), y.numpy()) for sims, y in state["pending"]]
+        self._since, self._samples = int(state["since"]), int(state["samples"])
+        self.history = [dict(row) for row in state["history"]]
 
     def _write(self, row: dict[str, Any]) -> None:
         path = Path(self.config.log)  # type: ignore[arg-type]
@@ -156,6 +202,18 @@ class Refresher:
             if new:
                 w.writeheader()
             w.writerow(row)
+
+
+def write_log(path: str | Path, rows: list[dict[str, Any]]) -> None:
+    """``path`` anew with a header and ``rows`` (a resumed run's history), atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=REFRESH_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(path)
 
 
 def refresh_config(options: dict[str, Any]) -> RefreshConfig | None:
