@@ -4,9 +4,11 @@
 # rewards (those in OUT/runs, and default), agent and seeds, split by the option's FIELD
 # (reward_options.KEY or agent.KEY); then what every final agent of OUT/runs does (motion
 # fractions, stage traces and the forced-close probe; they need the trials' git-ignored checkpoints).
-# Usage: results/option-summarize.sh OUT FIELD
+# BASELINE is the report's label of the default reward's group: `default` where the default's runs
+# have no such field (reward_options.KEY), `default (KEY=VALUE)` where they all have one (agent.KEY).
+# Usage: results/option-summarize.sh OUT FIELD [BASELINE]
 set -eu
-OUT=$1; FIELD=$2
+OUT=$1; FIELD=$2; BASELINE=${3:-default}
 cd "$(dirname "$0")/.."
 CM=${CLIPMOTION:-.venv/bin/clipmotion}
 PY=${PYTHON:-.venv/bin/python}
@@ -18,7 +20,7 @@ for task in $(ls "$OUT/runs"); do
     done
   done
 done
-"$CM" report "$OUT" --out "$OUT" --split "$FIELD" --baseline default
+"$CM" report "$OUT" --out "$OUT" --split "$FIELD" --baseline "$BASELINE"
 results/motion-fractions.sh "$OUT/motion-fractions.md" "$OUT"/runs/*/*/seed*
 PYTHONPATH=${PYTHONPATH:-src} "$PY" results/stage-trace.py "$OUT/stage-trace.md" "$OUT"/runs/*/*/seed*
 PYTHONPATH=${PYTHONPATH:-src} "$PY" results/gripper-probe.py "$OUT/gripper-probe.md" "$OUT"/runs/*/*/seed*
