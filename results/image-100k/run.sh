@@ -6,8 +6,6 @@
 # transitions every 10K samples (refresh_every=10000, log RUN_DIR/refresh.csv):
 #   ARM=measure  refresh_steps=0: measured, never fine-tuned (the paper's method)
 #   ARM=refresh  refresh_steps=100 at lr 1e-4: then fine-tuned on them (on-policy refresh)
-#   ARM=refresh5k  refresh_every=5000, refresh_steps=50 at lr 1e-4: refreshed twice as often, with
-#                  the same fine-tuning steps per sample as ARM=refresh (measured every 5K samples)
 #   ARM=refresh-pool  ARM=refresh with a pool of every agent transition (refresh_capacity=100000, the
 #                  whole run) in place of the newest 20K: the same fine-tuning steps, nothing forgotten
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
@@ -15,18 +13,16 @@
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
 set -euo pipefail
 CM=$1 TASK=$2 REWARD=$3 ARM=$4 SEED=${5:-0}
-EVERY=10000
 case $ARM in
   measure) OPTS="--reward-option refresh_steps=0" ;;
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
-  refresh5k) EVERY=5000 OPTS="--reward-option refresh_steps=50 --reward-option refresh_lr=1e-4" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
-  *) echo "ARM must be measure, refresh, refresh5k or refresh-pool, got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh or refresh-pool, got $ARM" >&2; exit 2 ;;
 esac
 OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)
 $CM train --task "$TASK" --reward "$REWARD" --reward-option "model=models/agents/$TASK/$REWARD.safetensors" \
-  --reward-option refresh_every=$EVERY $OPTS --steps 100000 --seed "$SEED" --eval-every 10000 \
+  --reward-option refresh_every=10000 $OPTS --steps 100000 --seed "$SEED" --eval-every 10000 \
   --eval-episodes 10 --updates-per-episode 25 --warmup 5000 \
   --agent hidden_dim=128 --agent std_decay_samples=100000 --agent n_step=3 --out "$OUT" --no-progress
 echo "$TASK $REWARD $ARM seed$SEED $(( $(date +%s) - start )) s" >> results/image-100k/wall-times.txt
