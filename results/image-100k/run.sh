@@ -3,11 +3,14 @@
 # 25 updates per 100-step episode, n-step 3, evaluation every 10K samples, 10 episodes at
 # the 500-step horizon), on a model of results/vision-agents (models/agents/<task>/, rebuilt
 # by results/vision-agents/train.sh). The reward measures itself on the agent's own
-# transitions every 10K samples (refresh_every=10000, log RUN_DIR/refresh.csv):
+# transitions every 10K samples (refresh_every=10000, log RUN_DIR/refresh.csv) unless the arm says otherwise:
 #   ARM=measure  refresh_steps=0: measured, never fine-tuned (the paper's method)
 #   ARM=refresh  refresh_steps=100 at lr 1e-4: then fine-tuned on them (on-policy refresh)
 #   ARM=refresh-pool  ARM=refresh with a pool of every agent transition (refresh_capacity=100000, the
 #                  whole run) in place of the newest 20K: the same fine-tuning steps, nothing forgotten
+#   ARM=refresh-often  ARM=refresh five times as often with a fifth of the steps (refresh_every=2000,
+#                  refresh_steps=20): the same 1000 fine-tuning steps per 100K, the model 2K samples behind
+#                  the agent in place of 10K
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
@@ -17,13 +20,14 @@ case $ARM in
   measure) OPTS="--reward-option refresh_steps=0" ;;
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
-  *) echo "ARM must be measure, refresh or refresh-pool, got $ARM" >&2; exit 2 ;;
+  refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
+  *) echo "ARM must be measure, refresh, refresh-pool or refresh-often, got $ARM" >&2; exit 2 ;;
 esac
 OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)
 $CM train --task "$TASK" --reward "$REWARD" --reward-option "model=models/agents/$TASK/$REWARD.safetensors" \
-  --reward-option refresh_every=10000 $OPTS --steps 100000 --seed "$SEED" --eval-every 10000 \
+  --reward-option refresh_every=${EVERY:-10000} $OPTS --steps 100000 --seed "$SEED" --eval-every 10000 \
   --eval-episodes 10 --updates-per-episode 25 --warmup 5000 \
   --agent hidden_dim=128 --agent std_decay_samples=100000 --agent n_step=3 --out "$OUT" --no-progress
 echo "$TASK $REWARD $ARM seed$SEED $(( $(date +%s) - start )) s" >> results/image-100k/wall-times.txt
-bash results/commit-trial.sh "results/image-100k: $TASK $REWARD $ARM seed $SEED (100K samples)" "$OUT" results/image-100k/wall-times.txt
+flock /tmp/clipmotion-grid-500k.lock bash results/commit-trial.sh "results/image-100k: $TASK $REWARD $ARM seed $SEED (100K samples)" "$OUT" results/image-100k/wall-times.txt
