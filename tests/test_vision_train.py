@@ -383,7 +383,7 @@ def test_a_refreshing_run_resumed_from_a_checkpoint_is_the_uninterrupted_run(tra
     import shutil
 
     from clipmotion.agents import DDPGConfig
-    from clipmotion.experiments.run_dir import CheckpointError
+    from clipmotion.experiments.run_dir import CheckpointError, RunDir
     from clipmotion.experiments.trainer import TrainConfig, Trainer
 
     path, _, _ = trained
@@ -422,6 +422,8 @@ def test_a_refreshing_run_resumed_from_a_checkpoint_is_the_uninterrupted_run(tra
     (crashed / "checkpoints" / "ckpt-000000200" / "reward-0.pt").unlink()
     with pytest.raises(CheckpointError, match=r"no reward-<worker>\.pt, the refreshed image reward's state"):
         Trainer.resume(crashed, steps=400)
+    with pytest.raises(CheckpointError, match=r"no reward-<worker>\.pt"):  # and so does a checkpoint given directly
+        Trainer(cfg, RunDir.open(crashed), checkpoint=crashed / "checkpoints" / "ckpt-000000200")
 
 
 def test_refresh_options_are_checked():

@@ -339,9 +339,13 @@ class Trainer:
             self.task, cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
             track_stage=spec.track_stage,
         )  # fmt: skip
+        loaded = None
+        if checkpoint is not None:  # read and checked before any worker starts
+            loaded = checkpoint if isinstance(checkpoint, LoadedCheckpoint) else LoadedCheckpoint.read(checkpoint)
+            _check_reward_state(cfg, loaded)
         self.sampler = make_sampler(cfg.backend, spec, cfg.workers, cfg.ray_num_cpus or cfg.workers)
-        if checkpoint is not None:
-            self._restore(checkpoint)
+        if loaded is not None:
+            self._restore(loaded)
         self.run.write_metrics(self.rows)  # drop rows written after the checkpoint we resume from
         from torch.utils.tensorboard import SummaryWriter
 
@@ -373,9 +377,7 @@ class Trainer:
             from clipmotion.experiments.run_dir import atomic_write_json
 
             atomic_write_json(run.config_path, config.to_dict())
-        loaded = newest_loadable_checkpoint(run)
-        _check_reward_state(config, loaded)
-        return cls(config, run, loaded)
+        return cls(config, run, newest_loadable_checkpoint(run))
 
     # ------------------------------------------------------------ checkpoints
     def _state(self) -> dict[str, Any]:
@@ -414,8 +416,7 @@ class Trainer:
         rows = sorted((row for state in states if state for row in state["history"]), key=lambda r: r["samples"])
         write_log(options["refresh_log"], rows)
 
-    def _restore(self, checkpoint: Path | LoadedCheckpoint) -> None:
-        loaded = checkpoint if isinstance(checkpoint, LoadedCheckpoint) else LoadedCheckpoint.read(checkpoint)
+    def _restore(self, loaded: LoadedCheckpoint) -> None:
         agent_state, state = loaded.agent_state, loaded.state
         self.agent.load_state_dict(agent_state)
         self.agent.set_rng_state(state["agent_noise"])

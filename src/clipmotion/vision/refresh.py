@@ -195,25 +195,26 @@ class Refresher:
 
     def _write(self, row: dict[str, Any]) -> None:
         path = Path(self.config.log)  # type: ignore[arg-type]
-        path.parent.mkdir(parents=True, exist_ok=True)
         new = not path.is_file()
-        with path.open("a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=REFRESH_FIELDS)
-            if new:
-                w.writeheader()
-            w.writerow(row)
+        _write_rows(path, [row], mode="a", header=new)
 
 
 def write_log(path: str | Path, rows: list[dict[str, Any]]) -> None:
     """``path`` anew with a header and ``rows`` (a resumed run's history), atomically."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=REFRESH_FIELDS)
-        w.writeheader()
-        w.writerows(rows)
+    _write_rows(tmp, rows, mode="w", header=True)
     tmp.replace(path)
+
+
+def _write_rows(path: Path, rows: list[dict[str, Any]], mode: str, header: bool) -> None:
+    """``rows`` of the refresh log into ``path`` (opened with ``mode``), its header first if asked."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open(mode, newline="") as f:
+        w = csv.DictWriter(f, fieldnames=REFRESH_FIELDS)
+        if header:
+            w.writeheader()
+        w.writerows(rows)
 
 
 def refresh_config(options: dict[str, Any]) -> RefreshConfig | None:
