@@ -21,6 +21,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from sections import run_sections, write  # results/sections.py
 
 import clipmotion.experiments.agent_policy  # noqa: F401  (registers agent:RUN_DIR policies)
 from clipmotion.data.labelling import VARIATIONS_SEED
@@ -102,11 +103,13 @@ def main() -> None:
         "motion-progress (plain options) over the episode.",
         "",
     ]
-    body = [line for run in args.runs for line in probe(run, args.episodes, args.steps, args.force_at, args.force_len)]
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text("\n".join(head + body) + "\n")
-    tmp.replace(args.out)
-    print(f"wrote {args.out}")
+    write(
+        args.out,
+        head,
+        run_sections(
+            args.out, args.runs, lambda run: probe(run, args.episodes, args.steps, args.force_at, args.force_len)
+        ),
+    )
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 # copies (config.json + metrics.csv) of results/grid-500k's trials without it, of the same tasks,
 # rewards (those in OUT/runs, and default), agent and seeds, split by the option's FIELD
 # (reward_options.KEY or agent.KEY); then what every final agent of OUT/runs does (motion
-# fractions, stage traces and the forced-close probe; they need the trials' git-ignored checkpoints).
+# fractions, stage traces and the forced-close probe, from the trials' git-ignored checkpoints; a run
+# without them keeps its row or section as committed).
 # BASELINE is the report's label of the default reward's group: `default` where the default's runs
 # have no such field (reward_options.KEY), `default (KEY=VALUE)` where they all have one (agent.KEY).
 # Usage: results/option-summarize.sh OUT FIELD [BASELINE]

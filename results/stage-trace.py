@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from sections import run_sections, write  # results/sections.py
 
 import clipmotion.experiments.agent_policy  # noqa: F401  (registers agent:RUN_DIR policies)
 from clipmotion.data.labelling import label_episodes
@@ -76,11 +77,7 @@ def main() -> None:
         f"--steps {args.steps}` from the runs' final checkpoints (git-ignored: rerun the trials to make them).",
         "",
     ]
-    body = [line for run in args.runs for line in trace(run, args.episodes, args.steps)]
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text("\n".join(head + body) + "\n")
-    tmp.replace(args.out)
-    print(f"wrote {args.out}")
+    write(args.out, head, run_sections(args.out, args.runs, lambda run: trace(run, args.episodes, args.steps)))
 
 
 if __name__ == "__main__":

@@ -179,3 +179,21 @@ def test_image_refresh_table_is_regenerated_from_committed_refresh_logs(tmp_path
     assert f"{folder}/refresh.md" in git_files(REPO, folder)
     plot_refresh = committed_script_inputs(folder, "/refresh.csv", "plot_refresh.py", tmp_path)
     assert plot_refresh.table(plot_refresh.read_logs(tmp_path)) == (REPO / folder / "refresh.md").read_text()
+
+
+def test_per_run_sections_are_kept_where_the_checkpoints_are_gone(tmp_path, capsys):
+    """stage-trace.md and gripper-probe.md (results/sections.py): a run with checkpoints gets a new
+    section, a run without them keeps its committed one, and a run with neither is left out."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("results_sections", REPO / "results" / "sections.py")
+    sections = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sections)
+    fresh, gone, never = (tmp_path / name for name in ("fresh", "gone", "never"))
+    (fresh / "checkpoints").mkdir(parents=True)
+    out = tmp_path / "trace.md"
+    out.write_text(f"# head\n\n## {fresh} (old)\n\nold fresh\n\n## {gone} (trained on default)\n\nkept\n")
+    body = sections.run_sections(out, [gone, never, fresh], lambda run: [f"## {run} (new)", "", "new", ""])
+    sections.write(out, ["# head", ""], body)
+    assert out.read_text() == f"# head\n\n## {gone} (trained on default)\n\nkept\n\n## {fresh} (new)\n\nnew\n\n"
+    assert f"{never} has no checkpoints and no section yet: left out" in capsys.readouterr().err
