@@ -10,6 +10,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from clipmotion.files import atomic_write
+
 
 def committed_sections(path: Path) -> dict[str, list[str]]:
     """``RUN_DIR -> lines`` of every ``## RUN_DIR …`` section of ``path`` (none if it does not exist)."""
@@ -42,8 +44,6 @@ def run_sections(out: Path, runs: list[Path], make: Callable[[Path], list[str]])
 
 
 def write(out: Path, head: list[str], body: list[str]) -> None:
-    """``out`` = ``head`` + ``body``, written atomically."""
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text("\n".join(head + body) + "\n")
-    tmp.replace(out)
+    """``out`` = ``head`` + ``body``, written atomically (:func:`clipmotion.files.atomic_write`)."""
+    atomic_write(out, "\n".join(head + body) + "\n")
     print(f"wrote {out}")

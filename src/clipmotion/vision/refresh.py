@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from clipmotion.files import atomic_write
 from clipmotion.rewards import MotionLabeller, Transitions
 from clipmotion.vision.checkpoint import ImageClassifier
 from clipmotion.vision.metrics import reward_agreement, scores
@@ -202,9 +203,8 @@ class Refresher:
 def write_log(path: str | Path, rows: list[dict[str, Any]]) -> None:
     """``path`` anew with a header and ``rows`` (a resumed run's history), atomically."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    _write_rows(tmp, rows, mode="w", header=True)
-    tmp.replace(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda tmp: _write_rows(tmp, rows, mode="w", header=True))
 
 
 def _write_rows(path: Path, rows: list[dict[str, Any]], mode: str, header: bool) -> None:
