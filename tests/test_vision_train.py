@@ -163,6 +163,52 @@ def test_motion_image_reward_labels_by_argmax_and_rewards_i_over_n(trained, spli
         make_reward("motion-image", load_task("pick-place-v3"), model=str(path))
 
 
+def test_min_confidence_labels_the_unsure_pairs_unwanted():
+    """``motion_labels``: the arg-max class, 0 where its softmax(τ·cos) probability is below the
+    threshold; ``choose_min_confidence`` takes the grid's threshold with the smallest reward gap."""
+    from clipmotion.vision.metrics import choose_min_confidence, motion_labels, reward_agreement
+
+    # τ = ln 9: a row (0, 1, 1) has probabilities (1/19, 9/19, 9/19); (0, 0, 1) has (1/11, 1/11, 9/11)
+    tau = float(np.log(9.0))
+    sims = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(motion_labels(sims, tau), [2, 1, 0, 0])  # ties: the first class
+    np.testing.assert_array_equal(motion_labels(sims, tau, 0.3), [2, 1, 0, 0])  # 9/19 ≈ 0.47 is sure enough
+    np.testing.assert_array_equal(motion_labels(sims, tau, 0.5), [2, 0, 0, 0])
+    np.testing.assert_array_equal(motion_labels(sims, tau, 0.85), [0, 0, 0, 0])
+    state = np.array([0, 0, 0, 0])  # the state labeller: all unwanted
+    assert reward_agreement("motion", sims, state, 2, tau)["gap"] == pytest.approx(0.75 / 2)
+    assert reward_agreement("motion", sims, state, 2, tau, 0.5)["gap"] == pytest.approx(0.25)
+    assert choose_min_confidence(sims, state, 2, tau) == 0.85  # the first grid point where both calls go
+    assert choose_min_confidence(sims, np.array([2, 1, 0, 0]), 2, tau) == 0.0  # already exact: no threshold
+    assert choose_min_confidence(sims, np.array([2, 0, 0, 0]), 2, tau, grid=(0.0, 0.5, 0.6)) == 0.5
+    with pytest.raises(ValueError, match="at least one labelled pair"):
+        choose_min_confidence(sims[:0], state[:0], 2, tau)
+
+
+def test_motion_image_reward_with_min_confidence_pays_nothing_for_unsure_pairs(trained, splits):
+    path, clf, _ = trained
+    _, val = splits
+    import clipmotion.vision  # noqa: F401
+    from clipmotion.vision.metrics import motion_labels
+
+    o, o2 = val.pairs(np.arange(200))
+    sims = clf.similarities(o, o2)
+    tau = clf.model.temperature.item()
+    z = np.exp(tau * (sims - sims.max(1, keepdims=True)))
+    top = 1.0 / z.sum(1)
+    threshold = float(np.median(top[sims.argmax(1) > 0]))  # half of the non-unwanted calls are unsure
+    reward = make_reward("motion-image", TASK, model=str(path), min_confidence=threshold)
+    batch = Transitions(obs=np.zeros((200, 39)), next_obs=np.zeros((200, 39)), frames=o, next_frames=o2)
+    labels = reward.labels(batch)
+    np.testing.assert_array_equal(labels, motion_labels(sims, tau, threshold))
+    changed = labels != sims.argmax(1)
+    assert changed.any() and (labels[changed] == 0).all()  # only ever lowered to unwanted
+    np.testing.assert_allclose(reward.rewards(batch), labels / TASK.n)
+    for bad in (1.0, -0.1, "0.5", True):
+        with pytest.raises(ValueError, match="'min_confidence' must be a number in \\[0, 1\\)"):
+            make_reward("motion-image", TASK, model=str(path), min_confidence=bad)
+
+
 def no_bf16_units(monkeypatch) -> None:
     """Make this CPU report no AMX / AVX512-BF16 (clipmotion.hardware), whatever it has."""
     monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
@@ -223,7 +269,7 @@ def test_motion_image_reward_in_the_wrapper_matches_the_model_on_rendered_frames
         env.close()
 
 
-def test_zsrm_goal_classifier_and_reward_formula(splits, tmp_path):
+def test_zsrm_goal_classifier_and_reward_formula(splits, data_dir, tmp_path, capsys):
     train, val = splits
     out = tmp_path / "zsrm.safetensors"
     config = FinetuneConfig(kind="zsrm", image_size=SIZE, epochs=2, batch_size=32, pairs_per_epoch=320)
@@ -246,6 +292,8 @@ def test_zsrm_goal_classifier_and_reward_formula(splits, tmp_path):
     np.testing.assert_allclose(cos, sim[:, 1], rtol=1e-6)
     with pytest.raises(ValueError, match="a 'zsrm' image model, but a 'motion'"):
         make_reward("motion-image", TASK, model=str(out))
+    assert main(["eval-model", "--model", str(out), "--data", str(data_dir), "--min-confidence", "0.5"]) == 2
+    assert "--min-confidence is an option of motion models" in capsys.readouterr().err
 
 
 def test_cli_finetune_and_eval_model(data_dir, tmp_path, capsys):
@@ -314,6 +362,7 @@ def test_eval_model_reports_agent_episodes_and_the_reward_gap(trained, data_dir,
                "--out-dir", str(out)])  # fmt: skip
     assert rc == 0
     doc = json.loads((out / "metrics.json").read_text())
+    doc_before_accuracy = doc["accuracy"]  # the arg-max's: the sweep's first row
     agent = doc["agent_episodes"]
     assert agent["n"] == 200 and agent["episodes"] == 4 and agent["split"] == "all"
     assert set(agent["per_policy"]) == {f"agent:{run}"}
@@ -322,6 +371,24 @@ def test_eval_model_reports_agent_episodes_and_the_reward_gap(trained, data_dir,
         assert 0 <= r["model"] <= 1 and 0 <= r["state"] <= 1 and r["gap"] == pytest.approx(r["model"] - r["state"])
     text = capsys.readouterr().out
     assert "-- agent episodes" in text and "mean reward per step: model" in text
+    assert doc["min_confidence"] == {"value": 0.0, "chosen_on": "given"}
+    # --min-confidence val: the threshold is chosen on the validation split, then used on both
+    rc = main(["eval-model", "--model", str(path), "--data", str(data_dir), "--agent-data", str(agent_data),
+               "--out-dir", str(out), "--min-confidence", "val"])  # fmt: skip
+    assert rc == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    chosen = doc["min_confidence"]["value"]
+    assert doc["min_confidence"]["chosen_on"] == f"the val split of {data_dir}"
+    sweep = doc["confidence_sweep"]
+    assert [row["min_confidence"] for row in sweep["split"]][:3] == [0.0, 0.05, 0.1] and len(sweep["split"]) == 20
+    assert abs(doc["reward"]["gap"]) == min(abs(row["gap"]) for row in sweep["split"])
+    at = {row["min_confidence"]: row for row in sweep["agent_episodes"]}[chosen]
+    assert doc["agent_episodes"]["reward"]["gap"] == pytest.approx(at["gap"])
+    assert doc["agent_episodes"]["macro_f1"] == pytest.approx(at["macro_f1"])
+    assert sweep["split"][0]["accuracy"] == pytest.approx(doc_before_accuracy)
+    for bad in ("high", "1.5"):
+        assert main(["eval-model", "--model", str(path), "--data", str(data_dir), "--min-confidence", bad]) == 2
+        assert "--min-confidence must be 'val' or a number in [0, 1)" in capsys.readouterr().err
     # the gap is the reward formula's: arg-max / n against label / n; ZSRM's goal probability against 1[goal]
     sims = np.array([[0.9, 0.1, 0.0], [0.0, 0.2, 0.8]])
     assert reward_agreement("motion", sims, np.array([0, 0]), 2, 1.0) == {"model": 0.5, "state": 0.0, "gap": 0.5}

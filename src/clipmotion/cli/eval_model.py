@@ -12,6 +12,13 @@ writes ``metrics.json`` and ``confusion.png`` to ``--out-dir`` (default: ``CKPT`
 model never saw) is evaluated whole next to it, under ``agent_episodes`` in
 ``metrics.json``: a model is used on the agent's own states, and that is where it has to
 hold (on them "always unwanted" can score 0.95 accuracy, hence macro-F1 and the reward gap).
+
+``--min-confidence P`` (motion models) scores the ``motion-image`` reward's option of that name:
+a pair whose class probability is below ``P`` is labelled unwanted. ``--min-confidence val``
+chooses ``P`` on the evaluated split (by default the model's validation split, never the agent
+episodes): the threshold of 0, 0.05 … 0.95 whose reward is closest to the state labeller's
+there. Motion models' ``metrics.json`` also has ``confidence_sweep``: accuracy, macro-F1 and
+reward gap at every threshold of that grid, on the split and on the agent episodes.
 """
 
 from __future__ import annotations
@@ -34,9 +41,28 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="a dataset of agent episodes (collect --policy-mix agent:RUN_DIR…), evaluated whole as well",
     )
+    p.add_argument(
+        "--min-confidence",
+        default="0",
+        help="motion models: label a pair unwanted below this class probability (the motion-image "
+        "reward's min_confidence), or 'val': choose it on the evaluated split (default: 0, the arg-max)",
+    )
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--batch-size", type=int, default=256)
     p.set_defaults(func=run)
+
+
+def _min_confidence(value: str | float) -> str | float:
+    """``'val'`` or a threshold in [0, 1), from the command line or the API."""
+    if value == "val":
+        return "val"
+    try:
+        threshold = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"--min-confidence must be 'val' or a number in [0, 1), got {value!r}") from None
+    if not 0.0 <= threshold < 1.0:
+        raise ValueError(f"--min-confidence must be 'val' or a number in [0, 1), got {value!r}")
+    return threshold
 
 
 def evaluate(
@@ -47,15 +73,28 @@ def evaluate(
     split_seed: int | None = None,
     batch_size: int = 256,
     agent_data: str | Path | None = None,
+    min_confidence: str | float = 0.0,
 ) -> dict:
     """The metrics document ``eval-model`` writes (``agent_episodes``: the same on ``agent_data``)."""
     from clipmotion.vision.checkpoint import load_model
+    from clipmotion.vision.metrics import choose_min_confidence
 
+    min_confidence = _min_confidence(min_confidence)
     clf = load_model(model_path)
+    if clf.kind != "motion" and min_confidence != 0.0:
+        raise ValueError(f"--min-confidence is an option of motion models; {model_path} is a {clf.kind} model")
     meta = clf.card.training.get("data", {})
     vf = val_fraction if val_fraction is not None else meta.get("val_fraction", 0.1)
     seed = split_seed if split_seed is not None else meta.get("split_seed", 0)
-    out = _scores_on(clf, data, split, vf, seed, batch_size)
+    tau = float(clf.model.temperature.item())
+    sets = {"split": _scored(clf, data, split, vf, seed, batch_size)}
+    if agent_data is not None:
+        sets["agent_episodes"] = _scored(clf, agent_data, "all", vf, seed, batch_size)
+    chosen = "given"
+    if min_confidence == "val":
+        sims, y, _, _ = sets["split"]
+        min_confidence, chosen = choose_min_confidence(sims, y, clf.task.n, tau), f"the {split} split of {data}"
+    out = _scores(clf, *sets["split"], min_confidence)
     out.update(
         {
             "model": str(model_path),
@@ -69,21 +108,23 @@ def evaluate(
             "pretrained": clf.card.pretrained.describe(),
         }
     )
+    if clf.kind == "motion":
+        out["min_confidence"] = {"value": min_confidence, "chosen_on": chosen}
+        out["confidence_sweep"] = {name: _sweep(clf, *scored) for name, scored in sets.items()}
     if agent_data is not None:
         out["agent_episodes"] = {
             "data": str(agent_data),
             "split": "all",
-            **_scores_on(clf, agent_data, "all", vf, seed, batch_size),
+            **_scores(clf, *sets["agent_episodes"], min_confidence),
         }
     return out
 
 
-def _scores_on(clf, data: str | Path, split: str, val_fraction: float, split_seed: int, batch_size: int) -> dict:
-    """Classification scores, per policy, and the reward agreement of ``clf`` on one dataset split."""
+def _scored(clf, data: str | Path, split: str, val_fraction: float, split_seed: int, batch_size: int) -> tuple:
+    """``(similarities, targets, policies, episodes)`` of ``clf`` on one dataset split."""
     import numpy as np
 
     from clipmotion.vision.datasets import read_split
-    from clipmotion.vision.metrics import report, reward_agreement
 
     pairs = read_split(data, clf.task, split, val_fraction, split_seed)
     if pairs.render != clf.card.render:
@@ -91,16 +132,48 @@ def _scores_on(clf, data: str | Path, split: str, val_fraction: float, split_see
     o, o2 = pairs.pairs(np.arange(len(pairs)))
     frames = (o, o2) if clf.card.model.frames == 2 else (o2,)
     sims = clf.similarities(*frames, batch_size=batch_size)
-    y = clf.targets(pairs.labels)
-    out = report(y, sims.argmax(1).astype(np.int64), clf.names, pairs.policies)
+    return sims, clf.targets(pairs.labels), pairs.policies, int(len(np.unique(pairs.episodes)))
+
+
+def _predictions(clf, sims, min_confidence: float):
+    from clipmotion.vision.metrics import motion_labels
+
+    if clf.kind == "motion":
+        return motion_labels(sims, float(clf.model.temperature.item()), min_confidence)
+    return sims.argmax(1)
+
+
+def _scores(clf, sims, y, policies, episodes: int, min_confidence: float) -> dict:
+    """Classification scores, per policy, and the reward agreement of ``clf``'s similarities."""
+    import numpy as np
+
+    from clipmotion.vision.metrics import report, reward_agreement
+
+    out = report(y, _predictions(clf, sims, min_confidence).astype(np.int64), clf.names, policies)
     tau = float(clf.model.temperature.item())
-    out["reward"] = reward_agreement(clf.kind, sims, y, clf.task.n, tau)
-    out["episodes"] = int(len(np.unique(pairs.episodes)))
+    out["reward"] = reward_agreement(clf.kind, sims, y, clf.task.n, tau, min_confidence)
+    out["episodes"] = episodes
     return out
+
+
+def _sweep(clf, sims, y, policies, episodes: int) -> list[dict]:
+    """Accuracy, macro-F1 and reward gap of a motion model at every threshold of the grid."""
+    from clipmotion.vision.metrics import CONFIDENCE_GRID
+
+    rows = []
+    for t in CONFIDENCE_GRID:
+        s = _scores(clf, sims, y, policies, episodes, t)
+        rows.append(
+            {"min_confidence": t, "accuracy": s["accuracy"], "macro_f1": s["macro_f1"], "gap": s["reward"]["gap"]}
+        )
+    return rows
 
 
 def print_report(doc: dict) -> None:
     print(f"{doc['kind']} model {doc['model']}; {doc['pretrained']}")
+    if doc.get("min_confidence", {}).get("value"):
+        c = doc["min_confidence"]
+        print(f"labels: unwanted below class probability {c['value']:.2f} (min_confidence, {c['chosen_on']})")
     _print_scores(doc, f"{doc['data']} ({doc['split']} split)")
     if "agent_episodes" in doc:
         agent = doc["agent_episodes"]
@@ -130,7 +203,14 @@ def run(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     doc = evaluate(
-        args.model, args.data, args.split, args.val_fraction, args.split_seed, args.batch_size, args.agent_data
+        args.model,
+        args.data,
+        args.split,
+        args.val_fraction,
+        args.split_seed,
+        args.batch_size,
+        args.agent_data,
+        args.min_confidence,
     )
     model = Path(args.model)
     out_dir = Path(args.out_dir) if args.out_dir else model.with_name(model.stem + "-eval")

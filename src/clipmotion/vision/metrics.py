@@ -61,28 +61,72 @@ def report(y: np.ndarray, pred: np.ndarray, names: Sequence[str], policies: np.n
     return out
 
 
-def similarity_rewards(kind: str, similarities: np.ndarray, n: int, tau: float) -> np.ndarray:
-    """``(B,)`` float32 rewards from a model's similarities: ``motion``, the arg-max class ``/ n``
-    (``motion-image``); ``zsrm``, the goal probability ``sigmoid(τ·(cos_goal − cos_not))``."""
+CONFIDENCE_GRID = tuple(round(0.05 * i, 2) for i in range(20))
+"""Thresholds :func:`choose_min_confidence` tries: 0 (the paper's arg-max), 0.05 … 0.95."""
+
+
+def motion_labels(similarities: np.ndarray, tau: float, min_confidence: float = 0.0) -> np.ndarray:
+    """``(B,)`` int64 labels of a motion model: the arg-max class of each pair (the paper's
+    rule), except that a pair whose class probability ``softmax(τ·cos)`` is below
+    ``min_confidence`` is labelled unwanted (0): an unsure model pays nothing.
+
+    Why: an agent trained on an image reward drives it to the pairs where the model is
+    wrong, and many of those are unsure calls. On drawer-open's held-out agent episodes
+    (``results/vision-agents``), 0.8 — the threshold chosen on the model's validation
+    split — halves the unwanted pairs the motion model calls a motion (626 → 317 of 4,000)
+    and keeps 792 of its 887 right motion calls. ``min_confidence = 0`` is the arg-max
+    itself; below ``1 / (n + 1)`` no pair is ever unsure.
+    """
+    sims = np.asarray(similarities, dtype=np.float64)
+    labels = sims.argmax(1).astype(np.int64)
+    if min_confidence > 0:
+        z = tau * sims
+        z = z - z.max(1, keepdims=True)
+        top = 1.0 / np.exp(z).sum(1)  # softmax at the arg-max, where z = 0
+        labels[top < min_confidence] = 0
+    return labels
+
+
+def similarity_rewards(
+    kind: str, similarities: np.ndarray, n: int, tau: float, min_confidence: float = 0.0
+) -> np.ndarray:
+    """``(B,)`` float32 rewards from a model's similarities: ``motion``, the class ``/ n`` of
+    :func:`motion_labels` (``motion-image``); ``zsrm``, the goal probability
+    ``sigmoid(τ·(cos_goal − cos_not))`` (``min_confidence`` is the motion model's only)."""
     sims = np.asarray(similarities)
     if kind == "motion":
-        return (sims.argmax(1) / n).astype(np.float32)
+        return (motion_labels(sims, tau, min_confidence) / n).astype(np.float32)
     return (1.0 / (1.0 + np.exp(-tau * (sims[:, 1] - sims[:, 0])))).astype(np.float32)
 
 
-def reward_agreement(kind: str, similarities: np.ndarray, targets: np.ndarray, n: int, tau: float) -> dict[str, float]:
+def reward_agreement(
+    kind: str, similarities: np.ndarray, targets: np.ndarray, n: int, tau: float, min_confidence: float = 0.0
+) -> dict[str, float]:
     """Mean per-step reward of an image model against the state labeller's on the same transitions.
 
-    ``motion``: the model's ``argmax / n`` against the state label's ``label / n`` (the
-    ``motion-image`` and ``motion-state`` rewards); ``zsrm``: the goal probability
-    ``sigmoid(τ·(cos_goal − cos_not))`` (the ``zsrm`` reward) against the state's goal
-    indicator. ``gap`` = model − state: an agent that finds the model's mistakes earns it.
+    ``motion``: the model's label ``/ n`` (:func:`motion_labels`, with ``min_confidence``)
+    against the state label's ``label / n`` (the ``motion-image`` and ``motion-state``
+    rewards); ``zsrm``: the goal probability ``sigmoid(τ·(cos_goal − cos_not))`` (the
+    ``zsrm`` reward) against the state's goal indicator. ``gap`` = model − state: an agent
+    that finds the model's mistakes earns it.
     """
     y = np.asarray(targets)
-    model = similarity_rewards(kind, similarities, n, tau).astype(np.float64)
+    model = similarity_rewards(kind, similarities, n, tau, min_confidence).astype(np.float64)
     state = y / n if kind == "motion" else (y == 1).astype(np.float64)
     m, s = (float(model.mean()), float(state.mean())) if len(y) else (float("nan"), float("nan"))
     return {"model": m, "state": s, "gap": m - s}
+
+
+def choose_min_confidence(
+    similarities: np.ndarray, targets: np.ndarray, n: int, tau: float, grid: Sequence[float] = CONFIDENCE_GRID
+) -> float:
+    """The threshold of ``grid`` whose motion reward is closest to the state labeller's on
+    these pairs (smallest ``|gap|``; the lowest threshold of a tie). Choose it on pairs the
+    model was not trained on, and check it on others (``eval-model --min-confidence val``)."""
+    if len(targets) == 0:
+        raise ValueError("choose_min_confidence needs at least one labelled pair")
+    gaps = [abs(reward_agreement("motion", similarities, targets, n, tau, t)["gap"]) for t in grid]
+    return float(grid[int(np.argmin(gaps))])
 
 
 def plot_confusion(cm: np.ndarray, names: Sequence[str], path: str | Path, title: str) -> None:

@@ -38,7 +38,7 @@ import torch
 from clipmotion.files import atomic_write
 from clipmotion.rewards import MotionLabeller, Transitions
 from clipmotion.vision.checkpoint import ImageClassifier
-from clipmotion.vision.metrics import reward_agreement, scores
+from clipmotion.vision.metrics import motion_labels, reward_agreement, scores
 
 REFRESH_FIELDS = (
     "refresh", "samples", "pairs", "accuracy", "macro_f1", "majority_rate",
@@ -76,9 +76,11 @@ class RefreshConfig:
 class Refresher:
     """The pool of labelled agent pairs and the refresh steps of one :class:`ImageClassifier`."""
 
-    def __init__(self, classifier: ImageClassifier, config: RefreshConfig) -> None:
+    def __init__(self, classifier: ImageClassifier, config: RefreshConfig, min_confidence: float = 0.0) -> None:
         self.classifier = classifier
         self.config = config
+        self.min_confidence = min_confidence
+        """The reward's ``min_confidence`` (motion models): the logged labels and rewards are the ones it paid."""
         self.labeller = MotionLabeller(classifier.task)
         self.history: list[dict[str, Any]] = []
         self._frames: list[np.ndarray] = []  # per pool entry: (2, H, W, 3) (o, o') or (1, H, W, 3) (o')
@@ -112,8 +114,10 @@ class Refresher:
         sims = np.concatenate([s for s, _ in self._pending])
         y = np.concatenate([t for _, t in self._pending])
         clf = self.classifier
-        measured = scores(y, sims.argmax(1), clf.names)
-        reward = reward_agreement(clf.kind, sims, y, clf.task.n, float(clf.model.temperature.item()))
+        tau = float(clf.model.temperature.item())
+        pred = motion_labels(sims, tau, self.min_confidence) if clf.kind == "motion" else sims.argmax(1)
+        measured = scores(y, pred, clf.names)
+        reward = reward_agreement(clf.kind, sims, y, clf.task.n, tau, self.min_confidence)
         loss = self._fine_tune() if self.config.steps else float("nan")
         row = {
             "refresh": len(self.history) + 1, "samples": self._samples, "pairs": len(y),

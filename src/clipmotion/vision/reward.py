@@ -8,7 +8,11 @@ the same camera at the same size:
 >>> env = MotionReward(make_env(task, render=reward.render_config), reward=reward)  # doctest: +SKIP
 
 ``motion-image`` (Dang & Edelkamp): label ``I = argmax_k cos(F(o, o'), F(t_k))`` over the
-class texts (0 = unwanted motion, 1..n the motions and the goal), reward ``I / n``.
+class texts (0 = unwanted motion, 1..n the motions and the goal), reward ``I / n``. Option
+``min_confidence=p`` (0 by default, the paper's rule): a pair whose class probability
+``softmax(τ·cos)`` is below ``p`` is labelled unwanted and pays 0
+(:func:`~clipmotion.vision.metrics.motion_labels`; ``eval-model --min-confidence val``
+chooses ``p`` on the model's validation split).
 
 ``zsrm`` (Mahmoudieh et al. 2022, "Zero-Shot Reward Specification via Grounded Natural
 Language"): a standard 3-channel CLIP fine-tuned on single frames to tell whether the
@@ -43,7 +47,7 @@ from clipmotion.hardware import warn_if_bf16_is_slow
 from clipmotion.rewards import NO_LABEL, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import SCORE_PRECISIONS, ImageClassifier, load_model
-from clipmotion.vision.metrics import similarity_rewards
+from clipmotion.vision.metrics import motion_labels, similarity_rewards
 from clipmotion.vision.refresh import Refresher, refresh_config
 
 
@@ -70,6 +74,7 @@ def _device(device: str) -> str:
 class _ImageReward:
     needs_frames = True
     kind = ""
+    min_confidence = 0.0
 
     def __init__(
         self,
@@ -100,7 +105,9 @@ class _ImageReward:
         self.batch_size = batch_size
         self.model_path = str(model)
         self._text: torch.Tensor | None = None
-        self.refresher: Refresher | None = Refresher(self.classifier, config) if config else None
+        self.refresher: Refresher | None = (
+            Refresher(self.classifier, config, min_confidence=self.min_confidence) if config else None
+        )
         """On-policy refresh (``refresh_every=K`` …, :mod:`clipmotion.vision.refresh`); None = off."""
 
     @property
@@ -149,16 +156,30 @@ class MotionImageReward(_ImageReward):
     name = "motion-image"
     kind = "motion"
 
+    def __init__(self, task: TaskSpec, model: str | Path | None = None, min_confidence: float = 0.0, **kw) -> None:
+        if (
+            not isinstance(min_confidence, int | float)
+            or isinstance(min_confidence, bool)
+            or not 0.0 <= min_confidence < 1.0
+        ):
+            raise ValueError(f"motion-image option 'min_confidence' must be a number in [0, 1), got {min_confidence!r}")
+        self.min_confidence = float(min_confidence)
+        """Below this class probability a pair is labelled unwanted (0: the arg-max, the paper's rule)."""
+        super().__init__(task, model=model, **kw)
+
     def similarities(self, batch: Transitions) -> np.ndarray:
         """``(B, n+1)`` cosine similarities of each pair to the class texts."""
         return self._similarities(batch, "frames", "next_frames")
 
+    def _labels(self, sims: np.ndarray) -> np.ndarray:
+        return motion_labels(sims, float(self.classifier.model.temperature.item()), self.min_confidence)
+
     def labels(self, batch: Transitions) -> np.ndarray:
-        return self.similarities(batch).argmax(1).astype(np.int64)
+        return self._labels(self.similarities(batch))
 
     def rewards(self, batch: Transitions) -> np.ndarray:
         sims = self._observed(batch, self.similarities(batch))
-        return similarity_rewards("motion", sims, self.task.n, tau=1.0)
+        return (self._labels(sims) / self.task.n).astype(np.float32)
 
 
 class ZSRMReward(_ImageReward):
