@@ -11,6 +11,10 @@
 #   ARM=refresh-often  ARM=refresh five times as often with a fifth of the steps (refresh_every=2000,
 #                  refresh_steps=20): the same 1000 fine-tuning steps per 100K, the model 2K samples behind
 #                  the agent in place of 10K
+#   ARM=confident  ARM=measure with min_confidence=P: a pair the model is less sure of than P is unwanted
+#                  (pays 0); P is the one eval-model chose on the model's validation split
+#                  (results/vision-agents/TASK/confident-motion-image-eval/metrics.json)
+#   ARM=confident-refresh  ARM=refresh with the same min_confidence
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
@@ -21,7 +25,12 @@ case $ARM in
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
-  *) echo "ARM must be measure, refresh, refresh-pool or refresh-often, got $ARM" >&2; exit 2 ;;
+  confident|confident-refresh)
+    CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
+    P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
+    OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=0"
+    [ "$ARM" = confident-refresh ] && OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
+  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident or confident-refresh, got $ARM" >&2; exit 2 ;;
 esac
 OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)
