@@ -110,7 +110,7 @@ def evaluate(
     )
     if clf.kind == "motion":
         out["min_confidence"] = {"value": min_confidence, "chosen_on": chosen}
-        out["confidence_sweep"] = {name: _sweep(clf, *scored) for name, scored in sets.items()}
+        out["confidence_sweep"] = {name: _sweep(clf, sims, y) for name, (sims, y, _, _) in sets.items()}
     if agent_data is not None:
         out["agent_episodes"] = {
             "data": str(agent_data),
@@ -135,37 +135,27 @@ def _scored(clf, data: str | Path, split: str, val_fraction: float, split_seed: 
     return sims, clf.targets(pairs.labels), pairs.policies, int(len(np.unique(pairs.episodes)))
 
 
-def _predictions(clf, sims, min_confidence: float):
-    from clipmotion.vision.metrics import motion_labels
-
-    if clf.kind == "motion":
-        return motion_labels(sims, float(clf.model.temperature.item()), min_confidence)
-    return sims.argmax(1)
-
-
 def _scores(clf, sims, y, policies, episodes: int, min_confidence: float) -> dict:
     """Classification scores, per policy, and the reward agreement of ``clf``'s similarities."""
-    import numpy as np
+    from clipmotion.vision.metrics import predicted_labels, report, reward_agreement
 
-    from clipmotion.vision.metrics import report, reward_agreement
-
-    out = report(y, _predictions(clf, sims, min_confidence).astype(np.int64), clf.names, policies)
     tau = float(clf.model.temperature.item())
+    out = report(y, predicted_labels(clf.kind, sims, tau, min_confidence), clf.names, policies)
     out["reward"] = reward_agreement(clf.kind, sims, y, clf.task.n, tau, min_confidence)
     out["episodes"] = episodes
     return out
 
 
-def _sweep(clf, sims, y, policies, episodes: int) -> list[dict]:
+def _sweep(clf, sims, y) -> list[dict]:
     """Accuracy, macro-F1 and reward gap of a motion model at every threshold of the grid."""
-    from clipmotion.vision.metrics import CONFIDENCE_GRID
+    from clipmotion.vision.metrics import CONFIDENCE_GRID, motion_labels, reward_agreement, scores
 
+    tau = float(clf.model.temperature.item())
     rows = []
     for t in CONFIDENCE_GRID:
-        s = _scores(clf, sims, y, policies, episodes, t)
-        rows.append(
-            {"min_confidence": t, "accuracy": s["accuracy"], "macro_f1": s["macro_f1"], "gap": s["reward"]["gap"]}
-        )
+        s = scores(y, motion_labels(sims, tau, t), clf.names)
+        gap = reward_agreement("motion", sims, y, clf.task.n, tau, t)["gap"]
+        rows.append({"min_confidence": t, "accuracy": s["accuracy"], "macro_f1": s["macro_f1"], "gap": gap})
     return rows
 
 

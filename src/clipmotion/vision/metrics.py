@@ -87,6 +87,14 @@ def motion_labels(similarities: np.ndarray, tau: float, min_confidence: float = 
     return labels
 
 
+def predicted_labels(kind: str, similarities: np.ndarray, tau: float, min_confidence: float = 0.0) -> np.ndarray:
+    """``(B,)`` int64 labels of an image model: :func:`motion_labels` for a ``motion`` model (with
+    ``min_confidence``), the arg-max (0 not-goal, 1 goal) for ``zsrm``."""
+    if kind == "motion":
+        return motion_labels(similarities, tau, min_confidence)
+    return np.asarray(similarities).argmax(1).astype(np.int64)
+
+
 def similarity_rewards(
     kind: str, similarities: np.ndarray, n: int, tau: float, min_confidence: float = 0.0
 ) -> np.ndarray:

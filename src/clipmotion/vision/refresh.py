@@ -38,7 +38,7 @@ import torch
 from clipmotion.files import atomic_write
 from clipmotion.rewards import MotionLabeller, Transitions
 from clipmotion.vision.checkpoint import ImageClassifier
-from clipmotion.vision.metrics import motion_labels, reward_agreement, scores
+from clipmotion.vision.metrics import predicted_labels, reward_agreement, scores
 
 REFRESH_FIELDS = (
     "refresh", "samples", "pairs", "accuracy", "macro_f1", "majority_rate",
@@ -115,8 +115,7 @@ class Refresher:
         y = np.concatenate([t for _, t in self._pending])
         clf = self.classifier
         tau = float(clf.model.temperature.item())
-        pred = motion_labels(sims, tau, self.min_confidence) if clf.kind == "motion" else sims.argmax(1)
-        measured = scores(y, pred, clf.names)
+        measured = scores(y, predicted_labels(clf.kind, sims, tau, self.min_confidence), clf.names)
         reward = reward_agreement(clf.kind, sims, y, clf.task.n, tau, self.min_confidence)
         loss = self._fine_tune() if self.config.steps else float("nan")
         row = {
