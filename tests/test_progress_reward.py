@@ -92,7 +92,8 @@ def random_scene_states(task_name: str, rng: np.random.Generator, length: int) -
 
 
 @pytest.mark.parametrize(
-    "options", [{}, {"grip_gated": True}, {"grasp_closing": False}, {"reach_open": True}, {"stage_pay": 1.0}]
+    "options",
+    [{}, {"grip_gated": True}, {"grasp_closing": False}, {"reach_open": True}, {"stage_pay": 1.0}, {"held_pay": 1.0}],
 )
 @pytest.mark.parametrize("task_name", PAPER_TASKS)
 def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str, options: dict) -> None:
@@ -110,7 +111,8 @@ def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_
         loop = Transitions(states[:-1], states[1:])
         stay = Transitions(np.repeat(states[:1], length, 0), np.repeat(states[:1], length, 0))
         goal_steps = task.goal.holds(task.scene(raw[1:]))
-        per_step = exact.goal_reward * goal_steps + exact.stage_pay * stage / task.n  # stage_pay: same every step
+        held = exact.held_pay * stage / task.n if exact.held_from is not None and stage >= exact.held_from else 0.0
+        per_step = exact.goal_reward * goal_steps + exact.stage_pay * stage / task.n + held  # same every step
         shaping = exact.rewards(loop).astype(np.float64) - per_step
         assert abs(shaping.sum()) < 1e-5  # γ = 1: the shaping part telescopes to exactly 0
         if not goal_steps.any():
@@ -209,6 +211,30 @@ def test_stage_pay_pays_the_stage_every_step_and_a_farming_loop_no_more_than_sta
     assert paid.rewards(Transitions(best[:-1], best[1:])).sum() > paid.rewards(batch).sum() + 5.0
     with pytest.raises(ValueError, match="'stage_pay' must be a finite number >= 0.0"):
         ProgressReward(task, stage_pay=-1.0)
+
+
+def test_held_pay_pays_the_stages_from_the_grasp_on_and_leaves_tasks_without_a_grasp_alone() -> None:
+    task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
+    plain, held = ProgressReward(task), ProgressReward(task, held_pay=option_value("1.0"))
+    assert held.held_from == 2  # the grasp is motion 2
+    rng = np.random.default_rng(3)
+    raw = random_scene_states("pick-place-v3", rng, 2 * (task.n + 1))
+    stages = np.repeat(np.arange(task.n + 1), 2)  # each stage on both ends of one transition
+    aug = held.tracker.augment(raw, stages)
+    batch = Transitions(aug[0::2], aug[1::2])
+    np.testing.assert_allclose(held.rewards(batch) - plain.rewards(batch), [0, 0, 0.5, 0.75, 1.0], atol=1e-6)
+    # the stage pay pays stages 1.. alike; held_pay is the same pay from the grasp on
+    paid = ProgressReward(task, stage_pay=1.0)
+    np.testing.assert_allclose(paid.rewards(batch) - held.rewards(batch), [0, 0.25, 0, 0, 0], atol=1e-6)
+    for task_name, probe in (("drawer-open-v3", hook_and_back_off), ("plate-slide-side-v3", reach_and_retreat)):
+        other = load_task(task_name)
+        assert ProgressReward(other, held_pay=1.0).held_from is None  # no grasp in the sequence
+        states = episode(task_name, probe)
+        probe_batch = Transitions(states[:-1], states[1:])
+        np.testing.assert_array_equal(ProgressReward(other, held_pay=1.0).rewards(probe_batch),
+                                      ProgressReward(other).rewards(probe_batch))  # fmt: skip
+    with pytest.raises(ValueError, match="'held_pay' must be a finite number >= 0.0"):
+        ProgressReward(task, held_pay=-0.5)
 
 
 def test_reach_open_pays_an_open_gripper_while_reaching_and_only_before_a_grasp() -> None:

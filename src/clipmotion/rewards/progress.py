@@ -23,7 +23,8 @@ The reward, for a task with motions ``1..n-1`` and the goal state ``n``:
   object's closeness to the goal, so an agent that has reached the goal and lets it go
   again (the drawer rolls back) loses potential and regains it by going back;
 * **reward** ``r = g · [label = n] + γ · Φ(s', k') − Φ(s, k)`` (+ ``p · k' / n`` with the
-  ``stage_pay`` option, off by default: a per-step pay for the stage reached).
+  ``stage_pay`` option, off by default: a per-step pay for the stage reached; ``+ h · k' / n``
+  with ``held_pay``, the same pay on the stages from the first grasp on only).
 
 What follows from it:
 
@@ -137,7 +138,8 @@ class ProgressReward:
     Options: ``discount`` γ of the shaping (1 by default, see below), ``goal_reward`` g
     paid on every goal step, ``stage_value`` w of one stage, ``scale`` σ (metres) of
     the closeness ``exp(−d/σ)``, ``grip_gated`` (false by default), ``grasp_closing``
-    (true by default), ``reach_open`` (false by default) and ``stage_pay`` p (0 by default).
+    (true by default), ``reach_open`` (false by default), ``stage_pay`` p and ``held_pay`` h
+    (0 by default).
 
     ``stage_pay``: every step also pays ``p · k' / n``, the stage reached after it as a
     fraction of the sequence (the goal stage pays ``p`` a step, on top of ``g``). Why: the
@@ -153,6 +155,20 @@ class ProgressReward:
     (a term of the state, such as ``Φ(s')`` itself, pays a loop through better states more
     than staying at its start). Reaching stage ``k + 1`` one step earlier is worth ``p / n``
     on every step left, so progress still pays and the goal still pays the most.
+
+    ``held_pay``: ``stage_pay``'s pay, ``h · k' / n`` a step, counted only on the stages from
+    the task's first grasp on (pick-place: grasp, move and the goal, ``k' ≥ 2``); a task
+    without a grasp (drawer-open, plate-slide-side) gets nothing, its reward is plain
+    motion-progress to the bit. Why: ``results/stage-pay-500k`` measured ``stage_pay=1`` on
+    three tasks. On pick-place it took every seed past 80% (0.90 at 500K against plain's 0.67
+    and the default's 0.70): the pay for the grasp stage, every step, holds the agent at the
+    puck while it learns to lift it. On drawer-open and plate-slide-side it broke every seed
+    (0.0 at 100K, plain: 1.0): after reach or hook every step pays ``k/n`` wherever the gripper
+    is, and the agents linger where the stage was reached, while the next motion (pull the
+    drawer out, push the plate along) needs them to move on. With the object in hand the
+    next motion starts where the agent already is, so the pay is kept there and dropped where
+    it made agents linger. Being a pay of the stage alone, it keeps every property of
+    ``stage_pay`` (a loop of states pays what staying put at its stage pays).
 
     ``grip_gated``: the grasp and object motions' ψ (and, after a last object motion, the
     goal-next stage's) become ``c_grip · (½ + ½·term)`` instead of ``½·c_grip + ½·term``,
@@ -215,10 +231,11 @@ class ProgressReward:
         grasp_closing: bool = True,
         reach_open: bool = False,
         stage_pay: float = 0.0,
+        held_pay: float = 0.0,
     ) -> None:
         for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
                                 ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9),
-                                ("stage_pay", stage_pay, 0.0)):  # fmt: skip
+                                ("stage_pay", stage_pay, 0.0), ("held_pay", held_pay, 0.0)):  # fmt: skip
             if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < low:
                 raise ValueError(f"motion-progress option {key!r} must be a finite number >= {low}, got {value!r}")
         if discount > 1:
@@ -231,7 +248,10 @@ class ProgressReward:
         self.labeller = self.tracker.labeller
         self.discount, self.goal_reward = float(discount), float(goal_reward)
         self.stage_value, self.scale = float(stage_value), float(scale)
-        self.stage_pay = float(stage_pay)
+        self.stage_pay, self.held_pay = float(stage_pay), float(held_pay)
+        grasps = [k + 1 for k, m in enumerate(task.motions) if m.kind == "grasp"]
+        self.held_from = grasps[0] if grasps else None
+        """The first stage that ``held_pay`` pays (the first grasp's label); None without a grasp."""
         self.grip_gated, self.grasp_closing, self.reach_open = grip_gated, grasp_closing, reach_open
         self._open_reaches = _reaches_before_a_grasp(task.motions) if reach_open else frozenset()
         """Stages whose ψ counts the gripper's openness (``reach_open``)."""
@@ -298,8 +318,11 @@ class ProgressReward:
         goal = self.task.goal.holds(self.task.scene(next_obs))  # label n: the goal holds on s'
         shaping = self.discount * self.potential(batch.next_obs) - self.potential(batch.obs)
         reward = self.goal_reward * goal + shaping
+        next_stage = np.asarray(next_stage).reshape(-1)
         if self.stage_pay:
-            reward = reward + self.stage_pay * np.asarray(next_stage).reshape(-1) / self.task.n
+            reward = reward + self.stage_pay * next_stage / self.task.n
+        if self.held_pay and self.held_from is not None:
+            reward = reward + self.held_pay * np.where(next_stage >= self.held_from, next_stage, 0) / self.task.n
         return reward.astype(np.float32)
 
 
