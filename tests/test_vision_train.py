@@ -454,7 +454,13 @@ def test_a_refreshing_run_resumed_from_a_checkpoint_is_the_uninterrupted_run(tra
     from clipmotion.experiments.trainer import TrainConfig, Trainer
 
     path, _, _ = trained
-    options = {"model": str(path), "refresh_every": 150, "refresh_steps": 3, "refresh_batch_size": 16}
+    options = {
+        "model": str(path),
+        "refresh_every": 150,
+        "refresh_steps": 3,
+        "refresh_batch_size": 16,
+        "refresh_confidence": True,
+    }  # the chosen threshold and the held-out pairs resume too
     cfg = TrainConfig(task=TASK.name, reward="motion-image", reward_options=options, steps=300, episode_steps=50,
                       updates_per_episode=2, warmup_samples=100, batch_size=32, eval_every=100, eval_episodes=1,
                       eval_horizon=50, keep_replay=2, agent=DDPGConfig(hidden_dim=32, feature_dim=16))  # fmt: skip
@@ -491,6 +497,50 @@ def test_a_refreshing_run_resumed_from_a_checkpoint_is_the_uninterrupted_run(tra
         Trainer.resume(crashed, steps=400)
     with pytest.raises(CheckpointError, match=r"no reward-<worker>\.pt"):  # and so does a checkpoint given directly
         Trainer(cfg, RunDir.open(crashed), checkpoint=crashed / "checkpoints" / "ckpt-000000200")
+
+
+def test_refresh_confidence_chooses_the_threshold_on_held_out_pairs_rescored_by_the_tuned_model(trained, splits):
+    """``refresh_confidence``: each refresh keeps every fifth pair of its window out of the fine-tuning,
+    re-scores them with the fine-tuned model, and the next window is paid with the threshold of the grid
+    whose reward is closest to the state labeller's on them; the log says which threshold paid each window."""
+    from types import SimpleNamespace
+
+    import clipmotion.vision  # noqa: F401
+    from clipmotion.vision.metrics import choose_min_confidence, motion_labels
+    from clipmotion.vision.refresh import RefreshConfig, Refresher
+
+    path, _, _ = trained
+    _, val = splits
+    reward = make_reward("motion-image", TASK, model=str(path), min_confidence=0.3, refresh_every=100,
+                         refresh_steps=2, refresh_batch_size=8, refresh_confidence=True)  # fmt: skip
+    refresher = reward.refresher
+    o, o2 = val.pairs(np.arange(200))
+    state = np.asarray(val.labels[:200])
+    for start in (0, 100):  # two windows of 100 pairs, each one batch
+        rows = slice(start, start + 100)
+        refresher.labeller = SimpleNamespace(labels=lambda a, b, rows=rows: state[rows])  # the pairs' own labels
+        batch = Transitions(obs=np.zeros((100, 39)), next_obs=np.zeros((100, 39)), frames=o[rows], next_frames=o2[rows])
+        paid, tau = reward.paid_confidence, reward.classifier.model.temperature.item()
+        sims = reward.similarities(batch)
+        np.testing.assert_allclose(reward.rewards(batch), motion_labels(sims, tau, paid) / TASK.n, atol=1e-6)
+        held = np.arange(start, start + 100) % 5 == 4
+        assert len(refresher._frames) == start + 100  # the held-out fifth joined the pool after the choice
+        tuned = reward.classifier.similarities(o[rows][held], o2[rows][held])  # the fine-tuned model's scores
+        tau = reward.classifier.model.temperature.item()  # the fine-tuned model's
+        assert refresher.min_confidence == choose_min_confidence(tuned, state[rows][held], TASK.n, tau)
+        assert refresher.history[-1]["min_confidence"] == paid
+    assert refresher.history[0]["min_confidence"] == 0.3  # the first window: the option's threshold
+    state_dict = refresher.state_dict()
+    again = make_reward("motion-image", TASK, model=str(path), min_confidence=0.3, refresh_every=100,
+                        refresh_steps=2, refresh_batch_size=8, refresh_confidence=True)  # fmt: skip
+    again.refresher.load_state_dict(state_dict)
+    assert again.paid_confidence == reward.paid_confidence  # a resumed run pays with the chosen threshold
+
+    zsrm_like = SimpleNamespace(kind="zsrm", task=TASK)
+    with pytest.raises(ValueError, match="refresh_confidence chooses a motion model's min_confidence; a zsrm model"):
+        Refresher(zsrm_like, RefreshConfig(every=10, confidence=True))
+    with pytest.raises(ValueError, match="refresh_confidence must be true or false, got 'yes'"):
+        RefreshConfig(every=10, confidence="yes")
 
 
 def test_refresh_options_are_checked():

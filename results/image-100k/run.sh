@@ -15,6 +15,9 @@
 #                  (pays 0); P is the one eval-model chose on the model's validation split
 #                  (results/vision-agents/TASK/confident-motion-image-eval/metrics.json)
 #   ARM=confident-refresh  ARM=refresh with the same min_confidence
+#   ARM=adaptive-refresh  ARM=confident-refresh with refresh_confidence=true: the first window is paid
+#                  with that P, every later one with the P chosen at the refresh before it (on the held-out
+#                  fifth of the window, re-scored by the fine-tuned model)
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
@@ -25,12 +28,13 @@ case $ARM in
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
-  confident|confident-refresh)
+  confident|confident-refresh|adaptive-refresh)
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
     OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=0"
-    [ "$ARM" = confident-refresh ] && OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
-  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident or confident-refresh, got $ARM" >&2; exit 2 ;;
+    [ "$ARM" != confident ] && OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"
+    [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
+  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh or adaptive-refresh, got $ARM" >&2; exit 2 ;;
 esac
 OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)

@@ -28,6 +28,7 @@ checkpoint (``reward-<worker>.pt``), so a refreshing run resumes after a crash.
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -38,13 +39,17 @@ import torch
 from clipmotion.files import atomic_write
 from clipmotion.rewards import MotionLabeller, Transitions
 from clipmotion.vision.checkpoint import ImageClassifier
-from clipmotion.vision.metrics import predicted_labels, reward_agreement, scores
+from clipmotion.vision.metrics import choose_min_confidence, predicted_labels, reward_agreement, scores
 
 REFRESH_FIELDS = (
     "refresh", "samples", "pairs", "accuracy", "macro_f1", "majority_rate",
-    "model_reward", "state_reward", "reward_gap", "pool", "steps", "loss",
+    "model_reward", "state_reward", "reward_gap", "pool", "steps", "loss", "min_confidence",
 )  # fmt: skip
 """Columns of the refresh log, one row per refresh."""
+
+HELD_OUT_EVERY = 5
+"""With ``confidence``, every fifth pair of a window is kept out of that refresh's fine-tuning:
+the fine-tuned model re-scores them and the threshold is chosen on them (they join the pool after)."""
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,11 @@ class RefreshConfig:
     """Seeds the batches drawn from the pool."""
     log: str | None = None
     """CSV file the refresh rows are appended to (created with a header)."""
+    confidence: bool = False
+    """Motion models: after each refresh, choose the reward's ``min_confidence`` anew (the
+    threshold of :data:`~clipmotion.vision.metrics.CONFIDENCE_GRID` whose reward is closest to
+    the state labeller's) on the window's held-out fifth, re-scored by the fine-tuned model
+    (by the unchanged model with ``steps=0``, on the whole window)."""
 
     def __post_init__(self) -> None:
         for name, low in (("every", 1), ("steps", 0), ("batch_size", 1), ("capacity", 1), ("seed", 0)):
@@ -71,21 +81,37 @@ class RefreshConfig:
                 raise ValueError(f"refresh_{name} must be an integer >= {low}, got {value!r}")
         if not isinstance(self.lr, int | float) or isinstance(self.lr, bool) or not self.lr > 0:
             raise ValueError(f"refresh_lr must be a number > 0, got {self.lr!r}")
+        if not isinstance(self.confidence, bool):
+            raise ValueError(f"refresh_confidence must be true or false, got {self.confidence!r}")
 
 
 class Refresher:
     """The pool of labelled agent pairs and the refresh steps of one :class:`ImageClassifier`."""
 
-    def __init__(self, classifier: ImageClassifier, config: RefreshConfig, min_confidence: float = 0.0) -> None:
+    def __init__(
+        self,
+        classifier: ImageClassifier,
+        config: RefreshConfig,
+        min_confidence: float = 0.0,
+        score: Callable[..., np.ndarray] | None = None,
+    ) -> None:
+        if config.confidence and classifier.kind != "motion":
+            kind = classifier.kind
+            raise ValueError(f"refresh_confidence chooses a motion model's min_confidence; a {kind} model has none")
         self.classifier = classifier
         self.config = config
         self.min_confidence = min_confidence
-        """The reward's ``min_confidence`` (motion models): the logged labels and rewards are the ones it paid."""
+        """The reward's ``min_confidence`` (motion models): the logged labels and rewards are the ones it
+        paid; with ``confidence`` the refresher chooses it anew at each refresh and the reward reads it here."""
+        self._score = score or classifier.similarities
+        """Frames -> similarities, as the reward scores them (its batch size and precision)."""
         self.labeller = MotionLabeller(classifier.task)
         self.history: list[dict[str, Any]] = []
         self._frames: list[np.ndarray] = []  # per pool entry: (2, H, W, 3) (o, o') or (1, H, W, 3) (o')
         self._targets: list[int] = []
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # (similarities, targets) since the last refresh
+        self._held: list[np.ndarray] = []  # confidence: the window's held-out pairs' frames, kept out of the pool
+        self._held_targets: list[int] = []
         self._since = 0
         self._samples = 0
         self._gen = torch.Generator().manual_seed(config.seed)
@@ -95,22 +121,33 @@ class Refresher:
         """Record scored transitions (their state labels, frames and the model's similarities);
         refresh when ``every`` samples have been scored since the last refresh."""
         y = self.classifier.targets(self.labeller.labels(batch.obs, batch.next_obs))
+        held = np.zeros(len(y), dtype=bool)
         if self.config.steps:  # only fine-tuning reads the frames: a measure-only pool keeps the labels
             pair = self.classifier.card.model.frames == 2
             frames = (batch.frames, batch.next_frames) if pair else (batch.next_frames,)
-            self._frames.extend(np.stack([np.asarray(f) for f in frames], axis=1))  # (B, m, H, W, 3)
-        self._targets.extend(int(v) for v in y)
-        extra = len(self._targets) - self.config.capacity
-        if extra > 0:
-            del self._frames[:extra], self._targets[:extra]
+            stacked = np.stack([np.asarray(f) for f in frames], axis=1)  # (B, m, H, W, 3)
+            if self.config.confidence:
+                held = (self._samples + np.arange(len(y))) % HELD_OUT_EVERY == HELD_OUT_EVERY - 1
+                self._held.extend(stacked[held])
+                self._held_targets.extend(int(v) for v in y[held])
+            self._frames.extend(stacked[~held])
+        self._targets.extend(int(v) for v in y[~held])
+        self._trim()
         self._pending.append((np.asarray(similarities), y))
         self._since += len(y)
         self._samples += len(y)
         if self._since >= self.config.every:
             self.refresh()
 
+    def _trim(self) -> None:
+        """The pool back to its capacity (the oldest pairs drop out)."""
+        extra = len(self._targets) - self.config.capacity
+        if extra > 0:
+            del self._frames[:extra], self._targets[:extra]
+
     def refresh(self) -> dict[str, Any]:
-        """Measure the model on the transitions since the last refresh, then fine-tune it."""
+        """Measure the model on the transitions since the last refresh, then fine-tune it (and, with
+        ``confidence``, choose the threshold the next window is paid with)."""
         sims = np.concatenate([s for s, _ in self._pending])
         y = np.concatenate([t for _, t in self._pending])
         clf = self.classifier
@@ -118,18 +155,34 @@ class Refresher:
         measured = scores(y, predicted_labels(clf.kind, sims, tau, self.min_confidence), clf.names)
         reward = reward_agreement(clf.kind, sims, y, clf.task.n, tau, self.min_confidence)
         loss = self._fine_tune() if self.config.steps else float("nan")
+        paid = self.min_confidence
+        if self.config.confidence:
+            self._choose_confidence(sims, y)
         row = {
             "refresh": len(self.history) + 1, "samples": self._samples, "pairs": len(y),
             "accuracy": measured["accuracy"], "macro_f1": measured["macro_f1"],
             "majority_rate": measured["majority_rate"], "model_reward": reward["model"],
             "state_reward": reward["state"], "reward_gap": reward["gap"], "pool": len(self._targets),
-            "steps": self.config.steps, "loss": loss,
+            "steps": self.config.steps, "loss": loss, "min_confidence": paid,
         }  # fmt: skip
         self.history.append(row)
         self._pending, self._since = [], 0
         if self.config.log:
             self._write(row)
         return row
+
+    def _choose_confidence(self, sims: np.ndarray, y: np.ndarray) -> None:
+        """``min_confidence`` anew: on the held-out pairs re-scored by the fine-tuned model, which
+        then join the pool; without fine-tuning (``steps=0``) on the window's own similarities."""
+        tau = float(self.classifier.model.temperature.item())
+        if self.config.steps and self._held:
+            frames = np.stack(self._held)
+            sims, y = self._score(*(frames[:, j] for j in range(frames.shape[1]))), np.asarray(self._held_targets)
+            self._frames.extend(self._held)
+            self._targets.extend(self._held_targets)
+            self._held, self._held_targets = [], []
+            self._trim()
+        self.min_confidence = choose_min_confidence(sims, y, self.classifier.task.n, tau)
 
     def _fine_tune(self) -> float:
         from clipmotion.vision.train import train_step
@@ -175,6 +228,9 @@ class Refresher:
             "frames": torch.from_numpy(np.stack(self._frames)) if self._frames else None,
             "targets": torch.tensor(self._targets, dtype=torch.int64),
             "pending": [(torch.from_numpy(sims), torch.from_numpy(y)) for sims, y in self._pending],
+            "held": torch.from_numpy(np.stack(self._held)) if self._held else None,
+            "held_targets": torch.tensor(self._held_targets, dtype=torch.int64),
+            "min_confidence": self.min_confidence,
             "since": self._since,
             "samples": self._samples,
             "history": [dict(row) for row in self.history],
@@ -194,6 +250,9 @@ class Refresher:
         self._frames = [] if state["frames"] is None else list(state["frames"].numpy())
         self._targets = [int(v) for v in state["targets"].tolist()]
         self._pending = [(sims.numpy(), y.numpy()) for sims, y in state["pending"]]
+        self._held = [] if state.get("held") is None else list(state["held"].numpy())
+        self._held_targets = [int(v) for v in state["held_targets"].tolist()] if "held_targets" in state else []
+        self.min_confidence = float(state.get("min_confidence", self.min_confidence))
         self._since, self._samples = int(state["since"]), int(state["samples"])
         self.history = [dict(row) for row in state["history"]]
 

@@ -12,7 +12,10 @@ class texts (0 = unwanted motion, 1..n the motions and the goal), reward ``I / n
 ``min_confidence=p`` (0 by default, the paper's rule): a pair whose class probability
 ``softmax(τ·cos)`` is below ``p`` is labelled unwanted and pays 0
 (:func:`~clipmotion.vision.metrics.motion_labels`; ``eval-model --min-confidence val``
-chooses ``p`` on the model's validation split).
+chooses ``p`` on the model's validation split). With on-policy refresh,
+``refresh_confidence=true`` chooses ``p`` anew at every refresh, on the agent's pairs
+just labelled (:mod:`clipmotion.vision.refresh`); ``min_confidence`` is then the first
+window's.
 
 ``zsrm`` (Mahmoudieh et al. 2022, "Zero-Shot Reward Specification via Grounded Natural
 Language"): a standard 3-channel CLIP fine-tuned on single frames to tell whether the
@@ -105,9 +108,9 @@ class _ImageReward:
         self.batch_size = batch_size
         self.model_path = str(model)
         self._text: torch.Tensor | None = None
-        self.refresher: Refresher | None = (
-            Refresher(self.classifier, config, min_confidence=self.min_confidence) if config else None
-        )
+        self.refresher: Refresher | None = None
+        if config:
+            self.refresher = Refresher(self.classifier, config, min_confidence=self.min_confidence, score=self._score)
         """On-policy refresh (``refresh_every=K`` …, :mod:`clipmotion.vision.refresh`); None = off."""
 
     @property
@@ -126,7 +129,10 @@ class _ImageReward:
         """The classifier's similarities for the frames ``which`` of the batch."""
         frames = self._frames(batch, *which)
         with _torch_threads(self.threads):
-            return self.classifier.similarities(*frames, batch_size=self.batch_size, precision=self.precision)
+            return self._score(*frames)
+
+    def _score(self, *frames: np.ndarray) -> np.ndarray:
+        return self.classifier.similarities(*frames, batch_size=self.batch_size, precision=self.precision)
 
     def _observed(self, batch: Transitions, sims: np.ndarray) -> np.ndarray:
         """``sims`` after handing the scored batch to the refresher (which may fine-tune the model
@@ -171,15 +177,23 @@ class MotionImageReward(_ImageReward):
         """``(B, n+1)`` cosine similarities of each pair to the class texts."""
         return self._similarities(batch, "frames", "next_frames")
 
+    @property
+    def paid_confidence(self) -> float:
+        """The threshold the next pairs are labelled with: ``min_confidence``, or with
+        ``refresh_confidence`` the one the last refresh chose."""
+        return self.min_confidence if self.refresher is None else self.refresher.min_confidence
+
     def _labels(self, sims: np.ndarray) -> np.ndarray:
-        return motion_labels(sims, float(self.classifier.model.temperature.item()), self.min_confidence)
+        return motion_labels(sims, float(self.classifier.model.temperature.item()), self.paid_confidence)
 
     def labels(self, batch: Transitions) -> np.ndarray:
         return self._labels(self.similarities(batch))
 
     def rewards(self, batch: Transitions) -> np.ndarray:
-        sims = self._observed(batch, self.similarities(batch))
-        return (self._labels(sims) / self.task.n).astype(np.float32)
+        sims = self.similarities(batch)
+        labels = self._labels(sims)  # before the refresher sees the batch: it may choose a new threshold
+        self._observed(batch, sims)
+        return (labels / self.task.n).astype(np.float32)
 
 
 class ZSRMReward(_ImageReward):
