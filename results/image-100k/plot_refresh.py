@@ -25,6 +25,7 @@ COLOURS = {
     "refresh-often": "tab:blue",
     "confident": "tab:orange",
     "confident-refresh": "tab:olive",
+    "adaptive-refresh": "tab:cyan",
 }
 WINDOW = 10_000
 """Samples per table row and plotted point: a log written more often (``refresh-often``: every 2K)
@@ -98,15 +99,18 @@ def table(logs) -> str:
              "## Every window", "",
              "Each row: the 10K samples up to `samples`, scored by the model before any fine-tuning on them "
              "(`refresh-often` logs every 2K samples: its rows pool five logs, macro-F1 their pair-weighted mean).", "",
+             "*Threshold*: the `min_confidence` that paid the window, where the log records it (logs from before "
+             "`refresh_confidence` do not; `confident` and `confident-refresh` paid their fixed 0.80 throughout).", "",
              "| task | reward | arm | seed | samples | accuracy (majority) | macro-F1 "
-             "| reward per step: model / state (gap) |",
-             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "| reward per step: model / state (gap) | threshold |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for (task, reward, arm, seed), rows in sorted(logs.items()):
         for r in rows:
             lines.append(
                 f"| {task} | {reward} | {arm} | {seed} | {int(r['samples'])} | {r['accuracy']:.3f} "
                 f"({r['majority_rate']:.3f}) | {r['macro_f1']:.3f} | {r['model_reward']:.3f} / "
-                f"{r['state_reward']:.3f} ({r['reward_gap']:+.3f}) |"
+                f"{r['state_reward']:.3f} ({r['reward_gap']:+.3f}) | "
+                + (f"{r['min_confidence']:.2f} |" if "min_confidence" in r else "— |")
             )
     return "\n".join(lines) + "\n"
 
