@@ -173,7 +173,8 @@ class Refresher:
 
     def _choose_confidence(self, sims: np.ndarray, y: np.ndarray) -> None:
         """``min_confidence`` anew: on the held-out pairs re-scored by the fine-tuned model, which
-        then join the pool; without fine-tuning (``steps=0``) on the window's own similarities."""
+        then join the pool; without fine-tuning (``steps=0``), or with none held out, on the window's own
+        similarities."""
         tau = float(self.classifier.model.temperature.item())
         if self.config.steps and self._held:
             frames = np.stack(self._held)
