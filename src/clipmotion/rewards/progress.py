@@ -168,7 +168,11 @@ class ProgressReward:
     drawer out, push the plate along) needs them to move on. With the object in hand the
     next motion starts where the agent already is, so the pay is kept there and dropped where
     it made agents linger. Being a pay of the stage alone, it keeps every property of
-    ``stage_pay`` (a loop of states pays what staying put at its stage pays).
+    ``stage_pay`` (a loop of states pays what staying put at its stage pays). Measured in
+    ``results/held-pay-500k`` (pick-place, 500K): seed 2, which plain motion-progress never
+    solves, reaches 80% at 260K; seed 0, which plain and ``stage_pay`` solve, ends at 0.0 —
+    it grasps and moves the puck within 20 steps, then lets it go and lingers at the goal-next
+    stage, whose every step pays ``3/4``. Off by default.
 
     ``grip_gated``: the grasp and object motions' ψ (and, after a last object motion, the
     goal-next stage's) become ``c_grip · (½ + ½·term)`` instead of ``½·c_grip + ½·term``,
