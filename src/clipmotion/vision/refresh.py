@@ -158,6 +158,7 @@ class Refresher:
         paid = self.min_confidence
         if self.config.confidence:
             self._choose_confidence(sims, y)
+            self._release_held()
         row = {
             "refresh": len(self.history) + 1, "samples": self._samples, "pairs": len(y),
             "accuracy": measured["accuracy"], "macro_f1": measured["macro_f1"],
@@ -172,18 +173,19 @@ class Refresher:
         return row
 
     def _choose_confidence(self, sims: np.ndarray, y: np.ndarray) -> None:
-        """``min_confidence`` anew: on the held-out pairs re-scored by the fine-tuned model, which
-        then join the pool; without fine-tuning (``steps=0``), or with none held out, on the window's own
-        similarities."""
-        tau = float(self.classifier.model.temperature.item())
+        """``min_confidence`` anew: on the held-out pairs re-scored by the fine-tuned model;
+        without fine-tuning (``steps=0``), or with none held out, on the window's own similarities."""
         if self.config.steps and self._held:
-            frames = np.stack(self._held)
-            sims, y = self._score(*(frames[:, j] for j in range(frames.shape[1]))), np.asarray(self._held_targets)
-            self._frames.extend(self._held)
-            self._targets.extend(self._held_targets)
-            self._held, self._held_targets = [], []
-            self._trim()
+            sims, y = self._score(*_columns(np.stack(self._held))), np.asarray(self._held_targets)
+        tau = float(self.classifier.model.temperature.item())
         self.min_confidence = choose_min_confidence(sims, y, self.classifier.task.n, tau)
+
+    def _release_held(self) -> None:
+        """The window's held-out pairs join the pool, once the threshold has been chosen on them."""
+        self._frames.extend(self._held)
+        self._targets.extend(self._held_targets)
+        self._held, self._held_targets = [], []
+        self._trim()
 
     def _fine_tune(self) -> float:
         from clipmotion.vision.train import train_step
@@ -200,7 +202,7 @@ class Refresher:
             for _ in range(self.config.steps):
                 idx = torch.multinomial(weights, self.config.batch_size, replacement=True, generator=self._gen).numpy()
                 frames = np.stack([self._frames[i] for i in idx])  # (B, m, H, W, 3)
-                x = model.pixels(*(frames[:, j] for j in range(frames.shape[1])))
+                x = model.pixels(*_columns(frames))
                 target = torch.from_numpy(y_all[idx]).to(self.classifier.device)
                 loss, _ = train_step(model, x, target, tokens, opt, amp=False)
                 losses.append(loss)
@@ -261,6 +263,11 @@ class Refresher:
         path = Path(self.config.log)  # type: ignore[arg-type]
         new = not path.is_file()
         _write_rows(path, [row], mode="a", header=new)
+
+
+def _columns(frames: np.ndarray) -> list[np.ndarray]:
+    """``(B, m, H, W, 3)`` pool entries -> the ``m`` frame arrays ``(B, H, W, 3)`` a model takes ((o, o') or (o'))."""
+    return [frames[:, j] for j in range(frames.shape[1])]
 
 
 def write_log(path: str | Path, rows: list[dict[str, Any]]) -> None:
