@@ -100,7 +100,8 @@ def table(logs) -> str:
              "Each row: the 10K samples up to `samples`, scored by the model before any fine-tuning on them "
              "(`refresh-often` logs every 2K samples: its rows pool five logs, macro-F1 their pair-weighted mean).", "",
              "*Threshold*: the `min_confidence` that paid the window, where the log records it (logs from before "
-             "`refresh_confidence` do not; `confident` and `confident-refresh` paid their fixed 0.80 throughout).", "",
+             "`refresh_confidence` do not: drawer-open's `confident` and `confident-refresh` paid their fixed 0.80 "
+             "throughout).", "",
              "| task | reward | arm | seed | samples | accuracy (majority) | macro-F1 "
              "| reward per step: model / state (gap) | threshold |",
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
