@@ -629,3 +629,136 @@ def test_reversed_pairs_are_the_frames_backwards_with_the_state_labels_of_s_prim
         finetune(TASK, both, both, tmp_path / "x.safetensors", config, progress=False, log=lambda s: None)
     with pytest.raises(ValueError, match="reversed_pairs needs a pair model"):
         FinetuneConfig(kind="zsrm", reversed_pairs=True)
+
+
+# ---------------------------------------------------------------- motion-image-progress
+def _image_progress(path, **options):
+    import clipmotion.vision  # noqa: F401  (registers the rewards, as the trainer does)
+
+    return make_reward("motion-image-progress", TASK, model=str(path), **options)
+
+
+def test_image_progress_observes_the_running_max_of_the_models_labels_on_rendered_frames(trained):
+    """The stage the agent sees is the image model's (not the state labeller's): the running maximum
+    of its labels of the episode's own frames, scored one pair per step as the agent acts."""
+    from clipmotion.envs.episode import run_episode
+
+    path, clf, _ = trained
+    reward = _image_progress(path)
+    assert reward.stage_dim == TASK.n + 1 and reward.needs_frames
+    env = reward.observe(make_env(TASK, render=reward.render_config, episode_steps=60, seed=1))
+    rng = np.random.default_rng(0)
+    try:
+        assert env.observation_space.shape == (TASK.obs_dim + TASK.n + 1,)
+        steps = run_episode(env, lambda _o, _t: rng.uniform(-1, 1, 4).astype(np.float32), seed=1, render_fn=env.render)
+    finally:
+        env.close()
+    frames = np.stack(steps.frames)
+    labels = clf.similarities(frames[:-1], frames[1:]).argmax(1)  # the model's, batched
+    raw, stage = reward.split(steps.observations)
+    np.testing.assert_array_equal(stage, np.concatenate([[0], np.maximum.accumulate(labels)]))
+    assert stage[-1] > 0, "the test episode should advance the stage at least once"
+    batch = Transitions(steps.observations[:-1], steps.observations[1:], frames=frames[:-1], next_frames=frames[1:])
+    r = reward.rewards(batch)
+    goal = (labels == TASK.n) & (stage[1:] == TASK.n)
+    np.testing.assert_allclose(r, np.diff(stage) + goal)
+    assert r.sum() == pytest.approx(stage[-1] + goal.sum())  # each stage pays once, only goal calls per step
+
+
+def test_image_progress_pays_a_loop_of_frames_nothing_more_than_staying(trained, splits):
+    """Whatever the model calls the pairs of a loop (the same frames again and again), the stage
+    it reached is paid once: repeating the loop k times pays the first pass's stage terms once,
+    and after that only the model's goal calls at the goal stage."""
+    path, clf, _ = trained
+    _, val = splits
+    reward = _image_progress(path, stage_value=2.0, goal_reward=0.5)
+    o, o2 = val.pairs(np.arange(40))
+    labels = clf.similarities(o, o2).argmax(1)
+    for repeats in (1, 3):
+        lab = np.tile(labels, repeats)
+        stage = np.concatenate([[0], np.maximum.accumulate(lab)])
+        obs = np.stack([reward.augment(np.zeros(TASK.obs_dim), int(k)) for k in stage])
+        batch = Transitions(obs[:-1], obs[1:], frames=np.tile(o, (repeats, 1, 1, 1)),
+                            next_frames=np.tile(o2, (repeats, 1, 1, 1)))  # fmt: skip
+        r = reward.rewards(batch)
+        goal_steps = int(((lab == TASK.n) & (stage[1:] == TASK.n)).sum())
+        assert r.sum() == pytest.approx(2.0 * stage[-1] + 0.5 * goal_steps)
+        assert stage[-1] == labels.max()  # the stage terms: the first pass's, however often it repeats
+    higher, lower = (np.stack([reward.augment(np.zeros(TASK.obs_dim), k)]) for k in (1, 0))
+    with pytest.raises(ValueError, match="a stage fell within a transition"):
+        reward.rewards(Transitions(higher, lower, frames=o[:1], next_frames=o2[:1]))
+
+
+def test_image_progress_options_and_what_it_refuses(trained, tmp_path):
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.trainer import TrainConfig, Trainer
+
+    path, _, _ = trained
+    with pytest.raises(ValueError, match="does not support on-policy refresh"):
+        _image_progress(path, refresh_every=100)
+    with pytest.raises(ValueError, match="'stage_value' must be a finite number >= 0"):
+        _image_progress(path, stage_value=-1)
+    with pytest.raises(ValueError, match="needs a trained image model"):
+        make_reward("motion-image-progress", TASK)
+    reward = _image_progress(path)
+    with pytest.raises(ValueError, match="stage-augmented observations have"):
+        reward.split(np.zeros((2, TASK.obs_dim)))
+    cfg = TrainConfig(task=TASK.name, reward="motion-image-progress", reward_options={"model": str(path)},
+                      steps=100, episode_steps=50, counterfactual_stages=True,
+                      agent=DDPGConfig(hidden_dim=16, feature_dim=8))  # fmt: skip
+    with pytest.raises(ValueError, match="counterfactual_stages needs a reward that tracks the task's stage from"):
+        Trainer.create(cfg, tmp_path / "crm")
+    assert not (tmp_path / "crm").exists()
+
+
+def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(trained, tmp_path):
+    """A tiny run: the agent observes the image stage in training and in evaluation, the buffer keeps
+    it, `evaluate` re-runs a checkpoint with the model's stage, and an agent policy refuses it."""
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.agent_policy import AgentPolicy
+    from clipmotion.experiments.trainer import TrainConfig, Trainer, evaluate_checkpoint
+
+    path, _, _ = trained
+    cfg = TrainConfig(task=TASK.name, reward="motion-image-progress", reward_options={"model": str(path)},
+                      steps=200, episode_steps=50, updates_per_episode=2, warmup_samples=100, batch_size=32,
+                      eval_every=100, eval_episodes=1, eval_horizon=30, eval_early_steps=10,
+                      agent=DDPGConfig(hidden_dim=16, feature_dim=8))  # fmt: skip
+    trainer = Trainer.create(cfg, tmp_path / "run")
+    try:
+        worker = trainer.sampler.workers[0]
+        assert worker.env.observation_space.shape == (TASK.obs_dim + TASK.n + 1,)
+        assert type(trainer.evaluator.env).__name__ == "ImageStageObservation"
+        rows = trainer.train()
+        stored = trainer.buffer.obs[: trainer.samples]
+        stage = stored[:, TASK.obs_dim :]
+        assert np.all(stage.sum(1) == 1)  # a one-hot in every stored observation
+    finally:
+        trainer.close()
+    assert [r["samples"] for r in rows] == [0, 100, 200]
+    again = evaluate_checkpoint(tmp_path / "run")
+    assert again["samples"] == 200 and again["success_rate"] == rows[-1]["success_rate"]
+    assert again["env_return"] == pytest.approx(rows[-1]["env_return"])
+    with pytest.raises(ValueError, match="cannot score from states"):
+        AgentPolicy(tmp_path / "run", TASK)
+
+
+def test_image_progress_in_the_gym_wrapper_pays_its_stage_and_labels_the_raw_state(trained):
+    path, clf, _ = trained
+    reward = _image_progress(path)
+    env = MotionReward(make_env(TASK, render=reward.render_config, seed=2), reward=reward)
+    rng = np.random.default_rng(1)
+    try:
+        obs, info = env.reset(seed=2)
+        assert obs.shape == (TASK.obs_dim + TASK.n + 1,) and info["stage"] == 0
+        prev, stage = env.render(), 0
+        for _ in range(8):
+            obs, r, _, _, info = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+            frame = env.render()
+            label = int(clf.similarities(prev[None], frame[None]).argmax(1)[0])
+            new = max(stage, label)
+            assert info["stage"] == new == int(np.argmax(obs[TASK.obs_dim :]))
+            assert r == pytest.approx((new - stage) + float(label == TASK.n and new == TASK.n))
+            assert 0 <= info["motion"] <= TASK.n  # the state labeller's, on the raw state
+            prev, stage = frame, new
+    finally:
+        env.close()

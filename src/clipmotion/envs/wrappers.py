@@ -82,11 +82,16 @@ class MotionReward(gym.Wrapper):
 
     A reward model that tracks the task's stage (``motion-progress``: ``stage_dim > 0``)
     gets, and the agent sees, observations with the stage's one-hot appended, exactly as
-    :class:`StageObservation` makes them; ``info["stage"]`` holds the stage.
+    :class:`StageObservation` makes them; ``info["stage"]`` holds the stage. An image reward
+    that tracks the stage from frames itself (``motion-image-progress``, which has
+    ``observe(env)``) wraps the env in its own stage observation first, and this wrapper
+    labels the raw state under the one-hot.
     """
 
     def __init__(self, env: gym.Env, reward: RewardModel | None = None, task: TaskSpec | None = None) -> None:
-        super().__init__(env)
+        observe = getattr(reward, "observe", None)  # an image reward that tracks the stage from frames
+        self._image_stage = callable(observe)
+        super().__init__(observe(env) if self._image_stage else env)  # type: ignore[misc]
         task = task or getattr(env, "task", None) or getattr(reward, "task", None)
         if task is None:
             raise ValueError("MotionReward needs a task: wrap an env from make_env or pass task=")
@@ -96,7 +101,7 @@ class MotionReward(gym.Wrapper):
         self._state_reward = isinstance(self.reward_model, StateMotionReward)
         self._needs_frames = bool(self.reward_model.needs_frames)
         self._tracker: StageTracker | None = None
-        if stage_dim(self.reward_model):
+        if stage_dim(self.reward_model) and not self._image_stage:
             self._tracker = StageTracker(task)
             self.observation_space = with_stage_space(env.observation_space, self._tracker.dim)
         self._stage = 0
@@ -104,10 +109,14 @@ class MotionReward(gym.Wrapper):
         self._last_scene: Scene | None = None
         self._last_frame: np.ndarray | None = None
 
+    def _raw(self, obs: Any) -> np.ndarray:
+        """The state without a stage one-hot (an image-stage env appends one below this wrapper)."""
+        return np.asarray(obs, dtype=np.float64)[..., : self.task.obs_dim]
+
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self._last_obs = np.array(obs, dtype=np.float64)
-        self._last_scene = self.labeller.step_scene(self._last_obs)
+        self._last_scene = self.labeller.step_scene(self._raw(obs))
         self._last_frame = self.env.render() if self._needs_frames else None
         if self._tracker is not None:
             self._stage = 0
@@ -120,7 +129,7 @@ class MotionReward(gym.Wrapper):
             raise RuntimeError("call reset() before step()")
         obs, env_reward, terminated, truncated, info = self.env.step(action)
         prev = self._last_obs
-        scene = self.labeller.step_scene(obs)  # kept: it is the next step's s
+        scene = self.labeller.step_scene(self._raw(obs))  # kept: it is the next step's s
         label = self.labeller.label_scenes(self._last_scene, scene)
         self._last_scene = scene
         if self._tracker is not None:
@@ -148,4 +157,6 @@ class MotionReward(gym.Wrapper):
         if self._tracker is not None:
             info["stage"] = self._stage
             obs = obs.astype(self.observation_space.dtype)
+        elif self._image_stage:
+            obs = np.asarray(obs, dtype=self.observation_space.dtype)
         return obs, float(reward), terminated, truncated, info

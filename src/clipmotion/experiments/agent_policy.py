@@ -47,6 +47,11 @@ class AgentPolicy:
             raise ValueError(f"agent policies need a training run; {e}") from e
         if load_task(config.task).name != task.name:
             raise ValueError(f"agent run {self.run_dir} was trained on {config.task}, not on {task.name}")
+        if config.reward == "motion-image-progress":
+            raise ValueError(
+                f"agent run {self.run_dir} observes the stage its image model tracks (motion-image-progress), which "
+                "an agent policy cannot score from states; evaluate it with `clipmotion evaluate` instead"
+            )
         agent_state, _ = load_checkpoint(self.checkpoint)
         # an agent trained on a stage-tracking reward (motion-progress) observes the stage too
         self._tracker = StageTracker(task) if observes_stage(config.reward, task, config.reward_options) else None

@@ -7,6 +7,7 @@ env with the same seeds (``seed + i``), so successive evaluations see the same v
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -48,12 +49,17 @@ class Evaluator:
         early_steps: int = 100,
         seed: int = 0,
         track_stage: bool = False,
+        stage_model: Any = None,
     ) -> None:
-        """``track_stage``: the agent observes the task's stage (a ``motion-progress`` agent)."""
+        """``track_stage``: the agent observes the task's stage (a ``motion-progress`` agent).
+        ``stage_model``: an image reward that tracks the stage itself (``motion-image-progress``):
+        the evaluation env renders its frames and the stage is the model's, as in training."""
         if episodes < 1:
             raise ValueError(f"evaluation needs at least 1 episode, got {episodes}")
         self.task, self.episodes, self.horizon, self.early_steps, self.seed = task, episodes, horizon, early_steps, seed
-        self.env = observe_stage(use_fast_contacts(make_env(task, episode_steps=horizon, seed=seed)), track_stage)
+        render = None if stage_model is None else stage_model.render_config
+        env = use_fast_contacts(make_env(task, episode_steps=horizon, render=render, seed=seed))
+        self.env = stage_model.observe(env) if stage_model is not None else observe_stage(env, track_stage)
         self.motion_reward = make_reward("motion-state", task)
 
     def run(self, agent: DDPGAgent, step: int) -> EvalResult:

@@ -40,8 +40,10 @@ from clipmotion.tasks import load_task
 if TYPE_CHECKING:
     from clipmotion.experiments.trainer import TrainConfig
 
-IMAGE_REWARDS = {"motion-image": "motion", "zsrm": "zsrm"}
+IMAGE_REWARDS = {"motion-image": "motion", "zsrm": "zsrm", "motion-image-progress": "motion"}
 """Reward name -> the kind of image-model checkpoint it needs."""
+MODEL_FILES = {"motion-image-progress": "motion-image"}
+"""Rewards that score with another reward's checkpoint: ``<models>/<task>/<that name>.safetensors``."""
 
 
 @dataclass(frozen=True)
@@ -120,7 +122,7 @@ class GridConfig:
     def model_path(self, trial: Trial) -> Path | None:
         if trial.reward not in IMAGE_REWARDS or self.models is None:
             return None
-        return Path(self.models) / trial.task / f"{trial.reward}.safetensors"
+        return Path(self.models) / trial.task / f"{MODEL_FILES.get(trial.reward, trial.reward)}.safetensors"
 
 
 def run_folder(out: Path, trial: Trial) -> Path:

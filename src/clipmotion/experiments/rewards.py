@@ -8,7 +8,7 @@ from typing import Any
 from clipmotion.rewards import RewardModel, known_rewards, make_reward, stage_dim
 from clipmotion.tasks import TaskSpec
 
-VISION_REWARDS = ("motion-image", "zsrm")
+VISION_REWARDS = ("motion-image", "zsrm", "motion-image-progress")
 """Reward models that ``clipmotion.vision`` registers when it is imported."""
 
 
@@ -44,6 +44,8 @@ def build_reward(name: str, task: TaskSpec, options: dict[str, Any] | None = Non
 
 def observes_stage(name: str, task: TaskSpec, options: dict[str, Any] | None = None) -> int:
     """Values the reward ``name`` appends to the agent's observation (its stage one-hot; 0 for most)."""
-    if name in VISION_REWARDS:  # image rewards track no stage; building one would load its checkpoint
+    if name == "motion-image-progress":  # its stage one-hot, without loading its checkpoint
+        return task.n + 1
+    if name in VISION_REWARDS:  # the other image rewards track no stage; building one would load its checkpoint
         return 0
     return stage_dim(build_reward(name, task, options))

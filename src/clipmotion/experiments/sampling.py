@@ -72,6 +72,16 @@ class EpisodeData:
         return len(self.action)
 
 
+def observe_stage_of(reward_model: Any, env: Any, track: bool) -> Any:
+    """``env`` as the agent of ``reward_model`` observes it: with the stage an image reward tracks
+    itself (``motion-image-progress``: its ``observe``), else with the state labeller's stage when
+    ``track`` (``motion-progress``), else as it is."""
+    observe = getattr(reward_model, "observe", None)
+    if observe is not None:
+        return observe(env)
+    return observe_stage(env, track)
+
+
 class Worker:
     """One env and an actor-only agent; collects one episode per :meth:`collect` call."""
 
@@ -83,7 +93,11 @@ class Worker:
         env = make_env(
             spec.task, episode_steps=spec.episode_steps, render=spec.render, seed=derived_seed(spec.seed, worker_id, 1)
         )
-        self.env = observe_stage(use_fast_contacts(env), spec.track_stage)  # the same steps, faster
+        env = use_fast_contacts(env)  # the same steps, faster
+        self.reward_model = None
+        if spec.render is not None:
+            self.reward_model = build_reward(spec.reward, env.task, spec.reward_options)
+        self.env = observe_stage_of(self.reward_model, env, spec.track_stage)
         obs_dim = self.env.observation_space.shape[0]
         action_dim = self.env.action_space.shape[0]
         self.policy = DDPGAgent(
@@ -94,9 +108,6 @@ class Worker:
             actor_only=True,
         )
         self.rng = np.random.default_rng(derived_seed(spec.seed, worker_id, 3))
-        self.reward_model = None
-        if spec.render is not None:
-            self.reward_model = build_reward(spec.reward, self.env.task, spec.reward_options)
 
     def collect(self, actor_state: dict[str, torch.Tensor] | None, step: int) -> EpisodeData:
         """One episode: uniform random actions when ``actor_state`` is None, else π + noise."""

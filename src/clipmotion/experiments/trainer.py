@@ -31,7 +31,7 @@ from clipmotion.agents import Batch, DDPGAgent, DDPGConfig
 from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, PAPER_EPISODE_STEPS, RenderConfig
 from clipmotion.experiments.evaluation import Evaluator
 from clipmotion.experiments.replay import ReplayBuffer
-from clipmotion.experiments.rewards import build_reward, observes_stage
+from clipmotion.experiments.rewards import VISION_REWARDS, build_reward, observes_stage
 from clipmotion.experiments.run_dir import (
     REPLAY,
     REWARD_STATE,
@@ -287,13 +287,18 @@ def _check_reward_state(config: TrainConfig, loaded: LoadedCheckpoint | None) ->
     )
 
 
+def _image_stage_model(model: Any) -> Any:
+    """``model`` if it is an image reward that tracks the stage from frames (it has ``observe``), else None."""
+    return model if callable(getattr(model, "observe", None)) else None
+
+
 def _lanes(config: TrainConfig, model: RewardModel, task: TaskSpec) -> int:
     """Copies of each episode the replay buffer stores: 1, or ``n + 1`` with counterfactual stages."""
     if not config.counterfactual_stages:
         return 1
-    if stage_dim(model) == 0:
+    if stage_dim(model) == 0 or model.needs_frames:
         raise ValueError(
-            f"counterfactual_stages needs a reward that tracks the task's stage (motion-progress), "
+            f"counterfactual_stages needs a reward that tracks the task's stage from states (motion-progress), "
             f"not {config.reward!r}"
         )
     return task.n + 1
@@ -337,7 +342,7 @@ class Trainer:
         self.last_train_return: float | None = None  # no training episode yet
         self.evaluator = Evaluator(
             self.task, cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
-            track_stage=spec.track_stage,
+            track_stage=spec.track_stage, stage_model=_image_stage_model(self.reward_model),
         )  # fmt: skip
         loaded = None
         if checkpoint is not None:  # read and checked before any worker starts
@@ -578,9 +583,12 @@ def evaluate_checkpoint(
     extra = observes_stage(cfg.reward, task, cfg.reward_options)
     agent = DDPGAgent(task.obs_dim + extra, ACTION_DIM, cfg.agent, seed=cfg.seed)
     agent.load_state_dict(agent_state)
+    stage_model = None
+    if extra and cfg.reward in VISION_REWARDS:  # the stage comes from the image model: load it
+        stage_model = _image_stage_model(build_reward(cfg.reward, task, cfg.reward_options))
     evaluator = Evaluator(
         task, episodes or cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
-        track_stage=extra > 0,
+        track_stage=extra > 0, stage_model=stage_model,
     )  # fmt: skip
     try:
         result = evaluator.run(agent, state["samples"])

@@ -5,16 +5,31 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-REWARD_ORDER = ("motion-progress", "motion-state", "motion-image", "zsrm", "default")
+REWARD_ORDER = ("motion-progress", "motion-state", "motion-image-progress", "motion-image", "zsrm", "default")
 REWARD_LABEL = {
     "motion-progress": "motion-progress (state, unfarmable)",
     "motion-state": "CLIP-Motion (state)",
+    "motion-image-progress": "motion-image-progress (image, stages)",
     "motion-image": "CLIP-Motion (image)",
     "zsrm": "ZSRM",
     "default": "Metaworld default",
 }
-REWARD_COLOR = {"motion-progress": "C4", "motion-state": "C0", "motion-image": "C2", "zsrm": "C3", "default": "C1"}
-REWARD_MARKER = {"motion-progress": "P", "motion-state": "o", "motion-image": "s", "zsrm": "^", "default": "D"}
+REWARD_COLOR = {
+    "motion-progress": "C4",
+    "motion-state": "C0",
+    "motion-image": "C2",
+    "motion-image-progress": "k",
+    "zsrm": "C3",
+    "default": "C1",
+}
+REWARD_MARKER = {
+    "motion-progress": "P",
+    "motion-state": "o",
+    "motion-image": "s",
+    "motion-image-progress": "X",
+    "zsrm": "^",
+    "default": "D",
+}
 
 
 def line_style(reward: str, i: int) -> dict[str, Any]:

@@ -1,0 +1,172 @@
+"""``motion-image-progress``: the image motion model as a reward machine, paid for progress only.
+
+Why. ``motion-image`` pays ``I / n`` for every pair of frames the model calls motion ``I``
+(the paper's rule). Like the state reward it rewards *changes*, so an agent earns it again by
+undoing and redoing a motion: on plate-slide-side the agents of ``results/image-100k`` spend
+14–40% of their steps reaching, never slide, and fail, although there the model agrees with
+the state labeller on the agents' own pairs (mean reward within 0.03 of the labeller's). The
+state reward's cure, ``motion-progress`` (:mod:`clipmotion.rewards.progress`), tracks the
+task's stage; this is its image counterpart, with the stage tracked from images:
+
+* **stage** ``k`` = the highest label the *image model* gave a pair so far in the episode
+  (0 at reset), ``k' = max(k, I(o, o'))`` with ``I`` as ``motion-image`` labels (arg-max class,
+  ``min_confidence`` applied, so an unsure pair never advances the stage); the agent observes
+  it as a one-hot of ``n + 1`` values appended to the state (:class:`ImageStageObservation`,
+  which renders and scores every step, because the next action depends on it);
+* **reward** ``r = w · (k' − k) + g · [k' = n and I(o, o') = n]``: each stage pays ``w`` once,
+  when it is first reached, and only a pair the model calls *goal* pays per step.
+
+What follows from it: the stage never falls within an episode, so a loop of states pays
+nothing (repeating reach earns reach once); the stage terms of an episode sum to ``w · k_T``,
+at most ``w · n``; the only per-step pay is the model's goal call. What it cannot do: a goal
+false positive still pays every step it is repeated, and there is no dense within-stage term
+(``motion-progress``'s ``ψ`` needs distances, which a camera reward does not have), so the
+reward is as sparse as the motion sequence is long. The stage comes from the image model at
+training *and* evaluation time (the evaluator renders and scores too); the state labeller is
+not used. Refresh (``refresh_*`` options) is not supported: the evaluator's copy of the model
+would not be the fine-tuned one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from clipmotion.envs.wrappers import with_stage_space
+from clipmotion.rewards import Transitions, register_reward
+from clipmotion.tasks import TaskSpec
+from clipmotion.vision.reward import MotionImageReward, _torch_threads
+
+
+class ImageProgressReward(MotionImageReward):
+    """Stage progress from the image motion model's labels; only the model's goal calls pay per step.
+
+    Options: ``model`` (a motion checkpoint), ``min_confidence`` (as ``motion-image``),
+    ``stage_value`` w (1), ``goal_reward`` g (1), and the scoring options of ``motion-image``
+    (``device``, ``batch_size``, ``threads``, ``precision``).
+    """
+
+    name = "motion-image-progress"
+
+    def __init__(
+        self,
+        task: TaskSpec,
+        model: str | Path | None = None,
+        stage_value: float = 1.0,
+        goal_reward: float = 1.0,
+        **kw: Any,
+    ) -> None:
+        refresh = sorted(k for k in kw if k.startswith("refresh_"))
+        if refresh:
+            raise ValueError(
+                f"{self.name} does not support on-policy refresh ({', '.join(refresh)}): its evaluator tracks the "
+                "stage with its own copy of the model, which a refresh in the sampler would not fine-tune"
+            )
+        for key, value in (("stage_value", stage_value), ("goal_reward", goal_reward)):
+            if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < 0:
+                raise ValueError(f"{self.name} option {key!r} must be a finite number >= 0, got {value!r}")
+        super().__init__(task, model=model, **kw)
+        self.stage_value, self.goal_reward = float(stage_value), float(goal_reward)
+        self.dim = task.n + 1
+
+    @property
+    def stage_dim(self) -> int:
+        """Values appended to the observation: the one-hot of stages 0 .. n."""
+        return self.dim
+
+    def split(self, aug: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(…, D + n + 1) -> (…, D)`` raw states and ``(…,)`` int stages."""
+        aug = np.asarray(aug)
+        width = self.task.obs_dim + self.dim
+        if aug.shape[-1] != width:
+            raise ValueError(
+                f"{self.name} on {self.task.name}: stage-augmented observations have {width} values "
+                f"({self.task.obs_dim} state + {self.dim} stage), got shape {aug.shape}"
+            )
+        return aug[..., : self.task.obs_dim], np.argmax(aug[..., self.task.obs_dim :], axis=-1)
+
+    def augment(self, obs: np.ndarray, stage: int) -> np.ndarray:
+        """A raw state with the stage's one-hot appended."""
+        return np.concatenate([np.asarray(obs, dtype=np.float64), np.eye(self.dim)[stage]])
+
+    def label_pair(self, frame: np.ndarray, next_frame: np.ndarray) -> int:
+        """The model's label of one pair of frames ``(o, o')``, as :meth:`labels` gives it."""
+        with _torch_threads(self.threads):
+            sims = self.classifier.similarities(
+                np.asarray(frame)[None], np.asarray(next_frame)[None], batch_size=1, precision=self.precision
+            )
+        return int(self._labels(sims)[0])
+
+    def rewards(self, batch: Transitions) -> np.ndarray:
+        """``w · (k' − k) + g · [k' = n and I = n]``; the stages are read from the augmented states."""
+        _, stage = self.split(batch.obs)
+        _, next_stage = self.split(batch.next_obs)
+        if np.any(next_stage < stage):
+            raise ValueError(f"{self.name}: a stage fell within a transition; the observations are not one episode's")
+        labels = self.labels(batch)
+        goal = (labels == self.task.n) & (next_stage == self.task.n)
+        return (self.stage_value * (next_stage - stage) + self.goal_reward * goal).astype(np.float32)
+
+    def observe(self, env: gym.Env) -> ImageStageObservation:
+        """``env`` with the stage this model tracks appended to its observations."""
+        return ImageStageObservation(env, self)
+
+
+class ImageStageObservation(gym.Wrapper):
+    """Append the one-hot of the stage that an image motion model tracks: ``k' = max(k, I(o, o'))``.
+
+    The env must render the frames the model was trained on (``make_env(task, render=
+    reward.render_config)``). Every step renders the new frame and scores the pair; ``render()``
+    returns the frame of the current state without rendering it again, so an episode loop that
+    also keeps the frames (:func:`~clipmotion.envs.episode.run_episode`) renders each once.
+    ``info["stage"]`` is the stage, ``info["image_motion"]`` the model's label of the step.
+    """
+
+    def __init__(self, env: gym.Env, reward: ImageProgressReward) -> None:
+        super().__init__(env)
+        self.reward_model = reward
+        self.observation_space = with_stage_space(env.observation_space, reward.stage_dim)
+        self._frame: np.ndarray | None = None
+        self._stage = 0
+
+    @property
+    def stage(self) -> int:
+        if self._frame is None:
+            raise RuntimeError("call reset() before reading the stage")
+        return self._stage
+
+    def _frame_now(self) -> np.ndarray:
+        frame = self.env.render()
+        if frame is None:
+            r = self.reward_model.render_config
+            raise ValueError(
+                f"{self.reward_model.name} needs the env to render {r.size} px frames of camera {r.camera!r}: "
+                f"make_env(task, render={{'size': {r.size}, 'camera': '{r.camera}'}})"
+            )
+        return np.asarray(frame)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._frame, self._stage = self._frame_now(), 0
+        aug = self.reward_model.augment(obs, 0).astype(self.observation_space.dtype)
+        return aug, {**info, "stage": 0}
+
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self._frame is None:
+            raise RuntimeError("call reset() before step()")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        frame = self._frame_now()
+        label = self.reward_model.label_pair(self._frame, frame)
+        self._frame, self._stage = frame, max(self._stage, label)
+        aug = self.reward_model.augment(obs, self._stage).astype(self.observation_space.dtype)
+        return aug, reward, terminated, truncated, {**info, "stage": self._stage, "image_motion": label}
+
+    def render(self) -> Any:
+        """The current state's frame (rendered by the last reset or step)."""
+        return self._frame if self._frame is not None else self.env.render()
+
+
+register_reward(ImageProgressReward.name, ImageProgressReward)
