@@ -694,8 +694,10 @@ def test_image_progress_options_and_what_it_refuses(trained, tmp_path):
     from clipmotion.experiments.trainer import TrainConfig, Trainer
 
     path, _, _ = trained
-    with pytest.raises(ValueError, match="does not support on-policy refresh"):
-        _image_progress(path, refresh_every=100)
+    with pytest.raises(ValueError, match="does not fine-tune it or change its threshold"):
+        _image_progress(path, refresh_every=100)  # refresh_steps defaults to 20
+    with pytest.raises(ValueError, match="does not fine-tune it or change its threshold"):
+        _image_progress(path, refresh_every=100, refresh_steps=0, refresh_confidence=True)
     with pytest.raises(ValueError, match="'stage_value' must be a finite number >= 0"):
         _image_progress(path, stage_value=-1)
     with pytest.raises(ValueError, match="needs a trained image model"):
@@ -719,7 +721,8 @@ def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(train
     from clipmotion.experiments.trainer import TrainConfig, Trainer, evaluate_checkpoint
 
     path, _, _ = trained
-    cfg = TrainConfig(task=TASK.name, reward="motion-image-progress", reward_options={"model": str(path)},
+    options = {"model": str(path), "refresh_every": 100, "refresh_steps": 0}  # measured, never tuned
+    cfg = TrainConfig(task=TASK.name, reward="motion-image-progress", reward_options=options,
                       steps=200, episode_steps=50, updates_per_episode=2, warmup_samples=100, batch_size=32,
                       eval_every=100, eval_episodes=1, eval_horizon=30, eval_early_steps=10,
                       agent=DDPGConfig(hidden_dim=16, feature_dim=8))  # fmt: skip
@@ -735,6 +738,8 @@ def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(train
     finally:
         trainer.close()
     assert [r["samples"] for r in rows] == [0, 100, 200]
+    log = (tmp_path / "run" / "refresh.csv").read_text().splitlines()
+    assert len(log) == 1 + 2  # the agent's transitions, labelled by the state labeller on the raw states
     again = evaluate_checkpoint(tmp_path / "run")
     assert again["samples"] == 200 and again["success_rate"] == rows[-1]["success_rate"]
     assert again["env_return"] == pytest.approx(rows[-1]["env_return"])

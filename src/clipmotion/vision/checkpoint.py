@@ -148,21 +148,34 @@ class ImageClassifier:
         return targets(self.task, state_labels, self.kind)
 
     @torch.no_grad()
-    def similarities(self, *frames: np.ndarray, batch_size: int = 256, precision: str = "fp32") -> np.ndarray:
-        """``(B, K)`` cosine similarities of the frames (B, H, W, 3 uint8 each) to the class texts.
-
-        ``precision="bf16"``: the image and text towers under bf16 autocast (convolutions and
-        matmuls on the CPU's bf16 matrix units); the similarities come back as fp32.
-        """
+    def text_features(self, precision: str = "fp32") -> torch.Tensor:
+        """``(K, E)`` unit-length embeddings of the class texts, as :meth:`similarities` computes them."""
         if precision not in SCORE_PRECISIONS:
             raise ValueError(f"precision must be one of {', '.join(SCORE_PRECISIONS)}, got {precision!r}")
         self.model.eval()
         bf16 = precision == "bf16"
-        autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16)
-        with autocast:
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16):
             text = self.model.encode_text(self.tokens.to(self.device))  # (K, E), unit length
         if bf16:  # the towers normalised in bf16: renormalise in fp32 (fp32 needs nothing more)
             text = F.normalize(text.float(), dim=-1)
+        return text
+
+    @torch.no_grad()
+    def similarities(
+        self, *frames: np.ndarray, batch_size: int = 256, precision: str = "fp32", text: torch.Tensor | None = None
+    ) -> np.ndarray:
+        """``(B, K)`` cosine similarities of the frames (B, H, W, 3 uint8 each) to the class texts.
+
+        ``precision="bf16"``: the image and text towers under bf16 autocast (convolutions and
+        matmuls on the CPU's bf16 matrix units); the similarities come back as fp32. ``text``:
+        :meth:`text_features` computed before with the same weights and precision (a caller that
+        scores one pair at a time keeps them instead of encoding the texts at every call).
+        """
+        if text is None:
+            text = self.text_features(precision)
+        self.model.eval()
+        bf16 = precision == "bf16"
+        autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16)
         out = []
         n = len(frames[0])
         for i in range(0, n, batch_size):

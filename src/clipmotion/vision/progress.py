@@ -23,8 +23,9 @@ false positive still pays every step it is repeated, and there is no dense withi
 (``motion-progress``'s ``ψ`` needs distances, which a camera reward does not have), so the
 reward is as sparse as the motion sequence is long. The stage comes from the image model at
 training *and* evaluation time (the evaluator renders and scores too); the state labeller is
-not used. Refresh (``refresh_*`` options) is not supported: the evaluator's copy of the model
-would not be the fine-tuned one.
+not used. On-policy refresh only measures here (``refresh_every=K, refresh_steps=0``: the model's
+accuracy and per-label reward gap on the agent's transitions, :mod:`clipmotion.vision.refresh`);
+it does not fine-tune, since the evaluator's copy of the model would not be the fine-tuned one.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from clipmotion.envs.wrappers import with_stage_space
 from clipmotion.rewards import Transitions, register_reward
@@ -60,10 +62,13 @@ class ImageProgressReward(MotionImageReward):
         **kw: Any,
     ) -> None:
         refresh = sorted(k for k in kw if k.startswith("refresh_"))
-        if refresh:
+        if refresh and (kw.get("refresh_steps") != 0 or kw.get("refresh_confidence")):
+            given = ", ".join(f"{k}={kw.get(k)!r}" for k in refresh)
             raise ValueError(
-                f"{self.name} does not support on-policy refresh ({', '.join(refresh)}): its evaluator tracks the "
-                "stage with its own copy of the model, which a refresh in the sampler would not fine-tune"
+                f"{self.name} measures its model on the agent's transitions (refresh_every=K, refresh_steps=0) but "
+                f"does not fine-tune it or change its threshold (got {given}): "
+                "its evaluator tracks the stage with its own copy of the model, which a refresh in the sampler "
+                "would not change"
             )
         for key, value in (("stage_value", stage_value), ("goal_reward", goal_reward)):
             if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < 0:
@@ -71,6 +76,7 @@ class ImageProgressReward(MotionImageReward):
         super().__init__(task, model=model, **kw)
         self.stage_value, self.goal_reward = float(stage_value), float(goal_reward)
         self.dim = task.n + 1
+        self._episode_text: torch.Tensor | None = None
 
     @property
     def stage_dim(self) -> int:
@@ -92,12 +98,20 @@ class ImageProgressReward(MotionImageReward):
         """A raw state with the stage's one-hot appended."""
         return np.concatenate([np.asarray(obs, dtype=np.float64), np.eye(self.dim)[stage]])
 
+    def start_episode(self) -> None:
+        """Encode the class texts for the pairs :meth:`label_pair` scores until the next call (the
+        weights do not change within an episode)."""
+        with _torch_threads(self.threads):
+            self._episode_text = self.classifier.text_features(self.precision)
+
     def label_pair(self, frame: np.ndarray, next_frame: np.ndarray) -> int:
-        """The model's label of one pair of frames ``(o, o')``, as :meth:`labels` gives it."""
+        """The model's label of one pair of frames ``(o, o')``, as :meth:`labels` gives it (with the
+        texts that :meth:`start_episode` encoded, if it was called)."""
         with _torch_threads(self.threads):
             sims = self.classifier.similarities(
-                np.asarray(frame)[None], np.asarray(next_frame)[None], batch_size=1, precision=self.precision
-            )
+                np.asarray(frame)[None], np.asarray(next_frame)[None], batch_size=1, precision=self.precision,
+                text=self._episode_text,
+            )  # fmt: skip
         return int(self._labels(sims)[0])
 
     def rewards(self, batch: Transitions) -> np.ndarray:
@@ -106,9 +120,16 @@ class ImageProgressReward(MotionImageReward):
         _, next_stage = self.split(batch.next_obs)
         if np.any(next_stage < stage):
             raise ValueError(f"{self.name}: a stage fell within a transition; the observations are not one episode's")
-        labels = self.labels(batch)
+        sims = self.similarities(batch)
+        labels = self._labels(sims)
+        self._observed(batch, sims)  # measured on the agent's transitions (refresh_every, refresh_steps=0)
         goal = (labels == self.task.n) & (next_stage == self.task.n)
         return (self.stage_value * (next_stage - stage) + self.goal_reward * goal).astype(np.float32)
+
+    def _observed(self, batch: Transitions, sims: np.ndarray) -> np.ndarray:
+        """The refresher (measure-only) labels the raw states under the stage one-hots."""
+        raw = batch._replace(obs=self.split(batch.obs)[0], next_obs=self.split(batch.next_obs)[0])
+        return super()._observed(raw, sims)
 
     def observe(self, env: gym.Env) -> ImageStageObservation:
         """``env`` with the stage this model tracks appended to its observations."""
@@ -150,6 +171,7 @@ class ImageStageObservation(gym.Wrapper):
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
+        self.reward_model.start_episode()
         self._frame, self._stage = self._frame_now(), 0
         aug = self.reward_model.augment(obs, 0).astype(self.observation_space.dtype)
         return aug, {**info, "stage": 0}
