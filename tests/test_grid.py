@@ -91,6 +91,9 @@ def test_missing_image_models_are_listed_before_training(tmp_path):
     assert set(problems) == {Trial("button-press-v3", "motion-image", 0), Trial("button-press-v3", "zsrm", 0)}
     zsrm = problems[Trial("button-press-v3", "zsrm", 0)]
     assert "no model at" in zsrm and str(tmp_path / "models" / "button-press-v3" / "zsrm.safetensors") in zsrm
+    progress = check_models(grid(rewards=("motion-image-progress",), models=str(tmp_path / "models")))
+    [why] = progress.values()  # it scores with the task's motion-image checkpoint
+    assert str(tmp_path / "models" / "button-press-v3" / "motion-image.safetensors") in why
 
 
 def test_bad_grids():

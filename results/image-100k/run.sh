@@ -18,6 +18,9 @@
 #   ARM=adaptive-refresh  ARM=confident-refresh with refresh_confidence=true: the first window is paid
 #                  with that P, every later one with the P chosen at the refresh before it (on the held-out
 #                  fifth of the window, re-scored by the fine-tuned model)
+#   ARM=stages     REWARD=motion-image-progress (the motion model's stage tracker, each stage paid once, the
+#                  goal calls per step) on the motion-image model, with ARM=confident's min_confidence, measured
+#                  (refresh_steps=0) and never fine-tuned (the reward does not fine-tune)
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
@@ -28,17 +31,21 @@ case $ARM in
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
-  confident|confident-refresh|adaptive-refresh)
+  confident|confident-refresh|adaptive-refresh|stages)
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
     OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=0"
-    [ "$ARM" != confident ] && OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"
+    [ "$ARM" != confident ] && [ "$ARM" != stages ] && OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"
     [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh or adaptive-refresh, got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh or stages, got $ARM" >&2; exit 2 ;;
 esac
+if [ "$ARM" = stages ] && [ "$REWARD" != motion-image-progress ]; then
+  echo "ARM=stages is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
+fi
+MODEL=${REWARD/motion-image-progress/motion-image}   # it scores with the motion-image model
 OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)
-$CM train --task "$TASK" --reward "$REWARD" --reward-option "model=models/agents/$TASK/$REWARD.safetensors" \
+$CM train --task "$TASK" --reward "$REWARD" --reward-option "model=models/agents/$TASK/$MODEL.safetensors" \
   --reward-option refresh_every=${EVERY:-10000} $OPTS --steps 100000 --seed "$SEED" --eval-every 10000 \
   --eval-episodes 10 --updates-per-episode 25 --warmup 5000 \
   --agent hidden_dim=128 --agent std_decay_samples=100000 --agent n_step=3 --out "$OUT" --no-progress
