@@ -26,6 +26,7 @@ COLOURS = {
     "confident": "tab:orange",
     "confident-refresh": "tab:olive",
     "adaptive-refresh": "tab:cyan",
+    "stages": "tab:brown",
 }
 WINDOW = 10_000
 """Samples per table row and plotted point: a log written more often (``refresh-often``: every 2K)

@@ -1,0 +1,105 @@
+"""What each final motion-image-progress agent does, and how well its image stage follows the state's.
+
+`clipmotion label --policy RUN_DIR` (results/motion-fractions.sh) cannot run these agents: they
+observe the stage their image model tracks, which needs the frames. This script runs each run's
+final checkpoint for 5 episodes × 500 steps (the evaluation horizon, seeds 0–4) with the
+evaluator's env (rendered, the stage from the image model, `ImageStageObservation`), and labels
+the raw states with the state labeller. Per run, one table row: success, the steps per motion
+(state labeller, as motion-fractions.md), and the image stage against the state stage (the
+running maximum of the state labels) — the fraction of steps where they agree, where the image
+stage is ahead (the model advanced on a pair the labeller did not call that motion) and behind.
+
+Usage: PYTHONPATH=src python results/image-100k/stage-fractions.py OUT.md RUN_DIR...
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from clipmotion.agents import DDPGAgent  # noqa: E402
+from clipmotion.envs import ACTION_DIM, make_env  # noqa: E402
+from clipmotion.envs.episode import run_episode  # noqa: E402
+from clipmotion.experiments.rewards import build_reward  # noqa: E402
+from clipmotion.experiments.run_dir import RunDir, load_checkpoint  # noqa: E402
+from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
+from clipmotion.rewards import MotionLabeller  # noqa: E402
+from clipmotion.tasks import load_task  # noqa: E402
+
+EPISODES, STEPS = 5, 500
+
+
+def row(run_dir: Path) -> str:
+    run = RunDir.open(run_dir)
+    cfg = TrainConfig.from_dict(run.read_config())
+    task = load_task(cfg.task)
+    path = run.resolve_checkpoint(None)
+    agent_state, state = load_checkpoint(path)
+    options = {k: v for k, v in cfg.reward_options.items() if not k.startswith("refresh_")}  # measure only
+    reward = build_reward(cfg.reward, task, options)
+    agent = DDPGAgent(task.obs_dim + reward.stage_dim, ACTION_DIM, cfg.agent, seed=cfg.seed)
+    agent.load_state_dict(agent_state)
+    env = reward.observe(make_env(task, episode_steps=STEPS, render=reward.render_config, seed=cfg.seed))
+    labeller = MotionLabeller(task)
+    counts = np.zeros(task.n + 1, dtype=int)
+    agree = ahead = behind = 0
+    success = 0
+    try:
+        for i in range(EPISODES):
+            steps = run_episode(env, lambda obs, _t: agent.act(obs, state["samples"], eval_mode=True), seed=i)
+            raw, image_stage = reward.split(steps.observations)
+            labels = labeller.labels(raw[:-1], raw[1:])
+            counts += np.bincount(labels, minlength=task.n + 1)
+            state_stage = np.maximum.accumulate(labels)
+            agree += int((image_stage[1:] == state_stage).sum())
+            ahead += int((image_stage[1:] > state_stage).sum())
+            behind += int((image_stage[1:] < state_stage).sum())
+            success += bool(steps.success.any())
+    finally:
+        env.close()
+    total = counts.sum()
+    fractions = ", ".join(f"{task.label_name(k)} {100 * c / total:.0f}%" for k, c in enumerate(counts) if c)
+    return (
+        f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples'] // 1000}K | {100 * success // EPISODES}% "
+        f"| {fractions} | {agree / total:.2f} / {ahead / total:.2f} / {behind / total:.2f} |"
+    )
+
+
+def main() -> None:
+    out, runs = Path(sys.argv[1]), [Path(p) for p in sys.argv[2:]]
+    torch.set_num_threads(1)
+    import clipmotion.vision  # noqa: F401  (registers the image rewards)
+
+    lines = [
+        "# What each final motion-image-progress agent does (`results/image-100k/stage-fractions.py`)",
+        "",
+        f"Each run's final checkpoint, {EPISODES} episodes × {STEPS} steps (seeds 0–{EPISODES - 1}), the stage "
+        "from its image model as in training and evaluation; steps labelled by the state labeller. The image "
+        "model is RANDOMLY INITIALISED and trained here (`results/vision-agents`).",
+        "*Image stage vs state stage*: fractions of the steps where the stage the agent observed (the image "
+        "model's running maximum) equals / is ahead of / is behind the state labeller's running maximum.",
+        "",
+        "| run | samples | success | steps per motion (state labeller) | image stage vs state stage: same / ahead / behind |",
+        "|---|---|---|---|---|",
+    ]
+    for run in runs:
+        if not (run / "checkpoints").is_dir():
+            print(f"stage-fractions: {run} has no checkpoints: left out", file=sys.stderr)
+            continue
+        lines.append(row(run))
+        print(lines[-1])
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(out)
+    print(f"wrote {out} ({json.dumps(len(lines) - 8)} runs)")
+
+
+if __name__ == "__main__":
+    main()
