@@ -745,6 +745,21 @@ def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(train
     assert again["env_return"] == pytest.approx(rows[-1]["env_return"])
     with pytest.raises(ValueError, match="cannot score from states"):
         AgentPolicy(tmp_path / "run", TASK)
+    # what results/image-100k/stage-fractions.py writes for such a run (2 short episodes here)
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "results" / "image-100k" / "stage-fractions.py"
+    spec = importlib.util.spec_from_file_location("stage_fractions", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.EPISODES, module.STEPS = 2, 30
+    line = module.row(tmp_path / "run")
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[0].endswith("run") and cells[1] == "200" and cells[2] in ("0%", "50%", "100%")
+    same, ahead, behind = (float(v) for v in cells[4].split(" / "))
+    assert same + ahead + behind == pytest.approx(1.0, abs=0.015)
+    assert "unwanted" in cells[3] or "reach" in cells[3]
 
 
 def test_image_progress_in_the_gym_wrapper_pays_its_stage_and_labels_the_raw_state(trained):

@@ -67,7 +67,7 @@ def row(run_dir: Path) -> str:
     total = counts.sum()
     fractions = ", ".join(f"{task.label_name(k)} {100 * c / total:.0f}%" for k, c in enumerate(counts) if c)
     return (
-        f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples'] // 1000}K | {100 * success // EPISODES}% "
+        f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples']} | {100 * success // EPISODES}% "
         f"| {fractions} | {agree / total:.2f} / {ahead / total:.2f} / {behind / total:.2f} |"
     )
 
