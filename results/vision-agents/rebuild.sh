@@ -6,7 +6,8 @@
 #      configs of results/progress-100k/n3: seeds 0-2 of default, motion-progress and
 #      motion-state where a committed run exists), two at a time, into SCRATCH/n3 with their
 #      checkpoints (the committed run folders are left alone); each rebuilt metrics.csv is
-#      compared with the committed one and the first differing row is printed;
+#      compared with the committed one and the first differing row is printed, and their config.json +
+#      metrics.csv are copied to results/vision-agents/<task>/rebuilt-agents/runs/ (for git);
 #   2. collect.sh on those agents (AGENT_RUNS=SCRATCH/n3/runs): datasets/agents{,-heldout}/<task>;
 #   3. train.sh, the two models side by side (KINDS=motion, KINDS=zsrm), at PRECISION (bf16 by
 #      default; PRECISION=fp32 on a CPU without bf16 units, where bf16 is slower).
@@ -49,6 +50,14 @@ else:
     print(f"   {where}: differs from the committed metrics.csv from row {i} on (another CPU's kernels)")
 EOF
 done
+
+KEEP=results/vision-agents/$TASK/rebuilt-agents/runs   # what the datasets' agents were: config + metrics, for git
+for t in "${trials[@]}"; do
+  set -- $t
+  mkdir -p "$KEEP/$TASK/$1/seed$2"
+  cp "$SCRATCH/n3/runs/$TASK/$1/seed$2/config.json" "$SCRATCH/n3/runs/$TASK/$1/seed$2/metrics.csv" "$KEEP/$TASK/$1/seed$2/"
+done
+echo "   their config.json + metrics.csv copied to $KEEP (commit them with the models' metrics)"
 
 echo "== 2. datasets of $TASK"
 AGENT_RUNS=$SCRATCH/n3/runs bash results/vision-agents/collect.sh "$CM" "$TASK"
