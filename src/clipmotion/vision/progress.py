@@ -38,7 +38,7 @@ import numpy as np
 import torch
 
 from clipmotion.envs.wrappers import with_stage_space
-from clipmotion.rewards import Transitions, register_reward
+from clipmotion.rewards import StageTracker, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.reward import MotionImageReward, _torch_threads
 
@@ -75,7 +75,9 @@ class ImageProgressReward(MotionImageReward):
                 raise ValueError(f"{self.name} option {key!r} must be a finite number >= 0, got {value!r}")
         super().__init__(task, model=model, **kw)
         self.stage_value, self.goal_reward = float(stage_value), float(goal_reward)
-        self.dim = task.n + 1
+        self.tracker = StageTracker(task)
+        """The one-hot layout of ``motion-progress``'s stage (its labels are the image model's here)."""
+        self.dim = self.tracker.dim
         self._episode_text: torch.Tensor | None = None
 
     @property
@@ -84,19 +86,12 @@ class ImageProgressReward(MotionImageReward):
         return self.dim
 
     def split(self, aug: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(…, D + n + 1) -> (…, D)`` raw states and ``(…,)`` int stages."""
-        aug = np.asarray(aug)
-        width = self.task.obs_dim + self.dim
-        if aug.shape[-1] != width:
-            raise ValueError(
-                f"{self.name} on {self.task.name}: stage-augmented observations have {width} values "
-                f"({self.task.obs_dim} state + {self.dim} stage), got shape {aug.shape}"
-            )
-        return aug[..., : self.task.obs_dim], np.argmax(aug[..., self.task.obs_dim :], axis=-1)
+        """``(…, D + n + 1) -> (…, D)`` raw states and ``(…,)`` int stages (:meth:`StageTracker.split`)."""
+        return self.tracker.split(aug)
 
     def augment(self, obs: np.ndarray, stage: int) -> np.ndarray:
-        """A raw state with the stage's one-hot appended."""
-        return np.concatenate([np.asarray(obs, dtype=np.float64), np.eye(self.dim)[stage]])
+        """A raw state with the stage's one-hot appended (:meth:`StageTracker.augment`)."""
+        return self.tracker.augment(obs, stage)
 
     def start_episode(self) -> None:
         """Encode the class texts for the pairs :meth:`label_pair` scores until the next call (the
