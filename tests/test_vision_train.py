@@ -782,3 +782,90 @@ def test_image_progress_in_the_gym_wrapper_pays_its_stage_and_labels_the_raw_sta
             prev, stage = frame, new
     finally:
         env.close()
+
+
+# ---------------------------------------------------------------- the one-frame image potential
+def test_potential_targets_are_motion_progress_psi_at_every_stage(data_dir):
+    """Column ``k`` of the targets is motion-progress's ψ_k of the frame's state, so at the stage the
+    state labeller tracked along each episode, ``k + target`` is that reward's own potential Φ(s, k)."""
+    from clipmotion.rewards import ProgressReward
+    from clipmotion.vision.potential import potential_targets, read_frames
+
+    data = read_frames(data_dir, TASK, "all")
+    targets = potential_targets(TASK, data.states)
+    assert targets.shape == (len(data), TASK.n + 1) and targets.min() >= 0.0 and targets.max() <= 1.0
+    progress = ProgressReward(TASK)
+    phi = progress.potential(progress.tracker.augment(data.states, data.stages))
+    np.testing.assert_allclose(data.stages + targets[np.arange(len(data)), data.stages], phi, atol=1e-6)
+    assert len(np.unique(data.stages)) > 1, "the test episodes should reach more than one stage"
+    assert not np.allclose(targets[:, 0], targets[:, -1]), "reaching and the goal close different distances"
+    with pytest.raises(ValueError, match="unknown option"):
+        potential_targets(TASK, data.states, {"goal_reward": 2})
+
+
+@pytest.fixture(scope="module")
+def potential(data_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("potential") / "psi.safetensors"
+    code = main(["train-potential", "--task", TASK.name, "--data", str(data_dir), "--heldout", str(data_dir),
+                 "--out", str(out), "--image-size", str(SIZE), "--epochs", "4", "--batch-size", "32",
+                 "--val-fraction", str(VAL), "--threads", "1", "--no-progress"])  # fmt: skip
+    assert code == 0
+    return out
+
+
+def test_train_potential_learns_psi_from_frames_and_its_checkpoint_round_trips(potential, data_dir, capsys):
+    from clipmotion.vision.potential import load_potential, metrics_path, potential_targets, read_frames
+
+    metrics = json.loads(metrics_path(potential).read_text())
+    val = read_frames(data_dir, TASK, "val", VAL, 0)
+    train = read_frames(data_dir, TASK, "train", VAL, 0)
+    psi = potential_targets(TASK, val.states)
+    mean_guess = np.abs(psi - potential_targets(TASK, train.states).mean(0)).mean()  # the best constant, roughly
+    assert metrics["val"]["frames"] == len(val) and metrics["val"]["mae"] < mean_guess
+    assert metrics["pretrained"] == "RANDOMLY INITIALISED (no pretrained weights)"
+    assert metrics["heldout"]["frames"] == len(read_frames(data_dir, TASK, "all"))
+    model, card = load_potential(potential, TASK)
+    assert card.kind == "potential" and card.training["frames"] == len(train)
+    pred = model.predict(val.frames)
+    assert pred.shape == (len(val), TASK.n + 1)
+    np.testing.assert_allclose(np.abs(pred - psi).mean(), metrics["val"]["mae"], rtol=1e-5)
+    with pytest.raises(ValueError, match="image potential"):
+        load_model(potential)  # not a classifier
+    with pytest.raises(ValueError, match="trained for task"):
+        load_potential(potential, load_task("pick-place-v3"))
+    with pytest.raises(ValueError, match="must have shape"):
+        model.predict(np.zeros((2, SIZE + 1, SIZE + 1, 3), dtype=np.uint8))
+    assert main(["train-potential", "--task", TASK.name, "--data", str(data_dir), "--out", str(potential) + "x",
+                 "--target-option", "scale"]) == 2  # fmt: skip
+    assert "KEY=VALUE" in capsys.readouterr().err
+
+
+def test_image_progress_with_a_potential_pays_its_frames_potential_and_a_loop_nothing(trained, potential, splits):
+    """``r = w·(k' + ψ̂_k'(o') − k − ψ̂_k(o)) + g·goal``: along frames that come back to where they
+    began at one stage, everything but the goal calls sums to zero."""
+    from clipmotion.vision.potential import load_potential
+
+    path, clf, _ = trained
+    _, val = splits
+    with pytest.raises(ValueError, match="not an image potential"):
+        _image_progress(path, potential=str(path))
+    reward = _image_progress(path, potential=str(potential), stage_value=2.0, goal_reward=0.5)
+    assert "potential" in reward.describe() and "RANDOMLY INITIALISED" in reward.describe()
+    psi_model, _ = load_potential(potential, TASK)
+    o, o2 = val.pairs(np.arange(30))
+    labels = clf.similarities(o, o2).argmax(1)
+    stage = np.concatenate([[0], np.maximum.accumulate(labels)])
+    obs = np.stack([reward.augment(np.zeros(TASK.obs_dim), int(k)) for k in stage])
+    r = reward.rewards(Transitions(obs[:-1], obs[1:], frames=o, next_frames=o2))
+    rows = np.arange(len(o))
+    psi, psi2 = psi_model.predict(o)[rows, stage[:-1]], psi_model.predict(o2)[rows, stage[1:]]
+    goal = (labels == TASK.n) & (stage[1:] == TASK.n)
+    np.testing.assert_allclose(r, 2.0 * (np.diff(stage) + psi2 - psi) + 0.5 * goal, atol=1e-5)
+    assert np.abs(psi2 - psi).max() > 0, "the potential should tell some of these frames apart"
+    # a loop: frames f_0 .. f_m, f_0 again, all at one stage
+    loop = np.concatenate([o[:10], o[:1]])
+    k = int(stage[-1])
+    aug = np.stack([reward.augment(np.zeros(TASK.obs_dim), k)] * len(loop))
+    lr = reward.rewards(Transitions(aug[:-1], aug[1:], frames=loop[:-1], next_frames=loop[1:]))
+    goal_calls = (clf.similarities(loop[:-1], loop[1:]).argmax(1) == TASK.n) & (k == TASK.n)
+    assert lr.sum() == pytest.approx(0.5 * goal_calls.sum(), abs=1e-4)

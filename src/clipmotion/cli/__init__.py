@@ -30,6 +30,7 @@ COMMANDS = (
     "clipmotion.cli.dataset",
     "clipmotion.cli.finetune",
     "clipmotion.cli.eval_model",
+    "clipmotion.cli.train_potential",
     "clipmotion.cli.infer_spec",
 )
 

@@ -13,6 +13,7 @@ RenderConfig(size=64, camera='corner2')
 from clipmotion.vision.checkpoint import ImageClassifier, ModelCard, load_model, read_card, save_model
 from clipmotion.vision.model import ImageCLIP, ModelConfig, PretrainedSource, expand_input_channels, resolve_pretrained
 from clipmotion.vision.pairs import PairSet
+from clipmotion.vision.potential import ImagePotential, load_potential, train_potential
 from clipmotion.vision.progress import ImageProgressReward, ImageStageObservation
 from clipmotion.vision.reward import MotionImageReward, ZSRMReward
 from clipmotion.vision.texts import UNWANTED_TEXT, class_texts
@@ -23,6 +24,7 @@ __all__ = [
     "FinetuneConfig",
     "ImageCLIP",
     "ImageClassifier",
+    "ImagePotential",
     "ImageProgressReward",
     "ImageStageObservation",
     "ModelCard",
@@ -35,7 +37,9 @@ __all__ = [
     "expand_input_channels",
     "finetune",
     "load_model",
+    "load_potential",
     "read_card",
     "resolve_pretrained",
     "save_model",
+    "train_potential",
 ]

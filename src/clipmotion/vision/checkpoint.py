@@ -206,6 +206,10 @@ def check_card(
         raise ValueError(f"{path}: trained for task {card.task_name!r}, not {task.name!r}")
     if task is None:
         task = load_task(card.task_name if card.task_name in known_tasks() else card.task_source)
+    if card.kind == "potential":  # one output per stage, no class texts (clipmotion.vision.potential)
+        if kind is None:
+            raise ValueError(f"{path}: an image potential (kind 'potential'), not a motion or ZSRM classifier")
+        return task
     texts = class_texts(task, card.kind)
     if texts != card.texts:
         raise ValueError(

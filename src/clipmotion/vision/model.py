@@ -199,6 +199,28 @@ def create_clip(arch: str, image_size: int, pretrained: PretrainedSource) -> nn.
         raise
 
 
+def check_frame_shape(frames: np.ndarray | torch.Tensor, render: RenderConfig, what: str = "frames") -> None:
+    """``frames`` must be ``(B, S, S, 3)`` for the render size ``S`` a model was trained on."""
+    s = render.size
+    shape = tuple(frames.shape)
+    if len(shape) != 4 or shape[1:] != (s, s, 3):
+        raise ValueError(
+            f"{what} must have shape (B, {s}, {s}, 3) (uint8 RGB, the {s} px '{render.camera}' camera "
+            f"the model was trained on), got {shape}"
+        )
+
+
+def normalised_pixels(frames: tuple | list, image_size: int, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
+    """uint8 ``(B, H, W, 3)`` frames, stacked along the channels → ``(B, 3·m, S, S)`` float,
+    resized to the network's ``S`` and normalised with CLIP's per-channel ``mean``/``std``
+    (``(1, 3·m, 1, 1)`` tensors, on the model's device)."""
+    parts = [torch.as_tensor(f).to(mean.device).permute(0, 3, 1, 2) for f in frames]  # (B, 3, H, W) uint8 each
+    x = torch.cat(parts, dim=1).float().div_(255.0)  # (B, 3m, H, W)
+    if x.shape[-1] != image_size:
+        x = F.interpolate(x, size=(image_size, image_size), mode="bilinear", antialias=True, align_corners=False)
+    return (x - mean) / std
+
+
 class ImageCLIP(nn.Module):
     """CLIP over ``frames`` stacked camera images and the texts of a task's classes.
 
@@ -226,29 +248,15 @@ class ImageCLIP(nn.Module):
 
     # ------------------------------------------------------------------ inputs
     def check_frames(self, frames: np.ndarray | torch.Tensor, what: str = "frames") -> None:
-        s = self.render.size
-        shape = tuple(frames.shape)
-        if len(shape) != 4 or shape[1:] != (s, s, 3):
-            raise ValueError(
-                f"{what} must have shape (B, {s}, {s}, 3) (uint8 RGB, the {s} px '{self.render.camera}' camera "
-                f"the model was trained on), got {shape}"
-            )
+        check_frame_shape(frames, self.render, what)
 
     def pixels(self, *frames: np.ndarray | torch.Tensor) -> torch.Tensor:
         """``frames`` uint8 ``(B, H, W, 3)`` each → normalised ``(B, 3·m, S, S)`` float."""
         if len(frames) != self.config.frames:
             raise ValueError(f"this model stacks {self.config.frames} frame(s), got {len(frames)}")
-        device = self.mean.device
-        parts = []
         for i, f in enumerate(frames):
             self.check_frames(f, "frames" if len(frames) == 1 else ("frames", "next_frames")[i])
-            t = torch.as_tensor(f).to(device)
-            parts.append(t.permute(0, 3, 1, 2))  # (B, 3, H, W) uint8
-        x = torch.cat(parts, dim=1).float().div_(255.0)  # (B, 3m, H, W)
-        if x.shape[-1] != self.config.image_size:
-            size = (self.config.image_size, self.config.image_size)
-            x = F.interpolate(x, size=size, mode="bilinear", antialias=True, align_corners=False)
-        return (x - self.mean) / self.std
+        return normalised_pixels(frames, self.config.image_size, self.mean, self.std)
 
     # ------------------------------------------------------------------ towers
     def encode_image(self, x: torch.Tensor) -> torch.Tensor:

@@ -19,9 +19,11 @@ task's stage; this is its image counterpart, with the stage tracked from images:
 What follows from it: the stage never falls within an episode, so a loop of states pays
 nothing (repeating reach earns reach once); the stage terms of an episode sum to ``w · k_T``,
 at most ``w · n``; the only per-step pay is the model's goal call. What it cannot do: a goal
-false positive still pays every step it is repeated, and there is no dense within-stage term
-(``motion-progress``'s ``ψ`` needs distances, which a camera reward does not have), so the
-reward is as sparse as the motion sequence is long. The stage comes from the image model at
+false positive still pays every step it is repeated, and by itself there is no dense
+within-stage term (``motion-progress``'s ``ψ`` needs distances, which a camera reward does not
+have), so the reward is as sparse as the motion sequence is long; option ``potential=CKPT`` adds
+one read from the frame (:mod:`clipmotion.vision.potential`, trained on frames with known states).
+The stage comes from the image model at
 training *and* evaluation time (the evaluator renders and scores too); the state labeller is
 not used. On-policy refresh only measures here (``refresh_every=K, refresh_steps=0``: the model's
 accuracy and per-label reward gap on the agent's transitions, :mod:`clipmotion.vision.refresh`);
@@ -40,6 +42,8 @@ import torch
 from clipmotion.envs.wrappers import with_stage_space
 from clipmotion.rewards import StageTracker, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
+from clipmotion.vision.checkpoint import ModelCard
+from clipmotion.vision.potential import ImagePotential, load_potential
 from clipmotion.vision.reward import MotionImageReward, _torch_threads
 
 
@@ -47,8 +51,13 @@ class ImageProgressReward(MotionImageReward):
     """Stage progress from the image motion model's labels; only the model's goal calls pay per step.
 
     Options: ``model`` (a motion checkpoint), ``min_confidence`` (as ``motion-image``),
-    ``stage_value`` w (1), ``goal_reward`` g (1), and the scoring options of ``motion-image``
-    (``device``, ``batch_size``, ``threads``, ``precision``).
+    ``stage_value`` w (1), ``goal_reward`` g (1), ``potential`` (an image-potential checkpoint,
+    :mod:`clipmotion.vision.potential`; none by default), and the scoring options of
+    ``motion-image`` (``device``, ``batch_size``, ``threads``, ``precision``).
+
+    With ``potential``, the stage term becomes a potential of (frame, stage),
+    ``Φ(o, k) = w · (k + ψ̂_k(o))``, and ``r = Φ(o', k') − Φ(o, k) + g · [k' = n and I = n]``:
+    the within-stage term of ``motion-progress`` read from the frame ``o`` alone.
     """
 
     name = "motion-image-progress"
@@ -59,6 +68,7 @@ class ImageProgressReward(MotionImageReward):
         model: str | Path | None = None,
         stage_value: float = 1.0,
         goal_reward: float = 1.0,
+        potential: str | Path | None = None,
         **kw: Any,
     ) -> None:
         refresh = sorted(k for k in kw if k.startswith("refresh_"))
@@ -79,6 +89,18 @@ class ImageProgressReward(MotionImageReward):
         """The one-hot layout of ``motion-progress``'s stage (its labels are the image model's here)."""
         self.dim = self.tracker.dim
         self._episode_text: torch.Tensor | None = None
+        self.potential: ImagePotential | None = None
+        """The one-frame ψ̂ (``potential=CKPT``); None: stages only."""
+        self.potential_path = None if potential is None else str(potential)
+        if potential is not None:
+            self.potential, card = load_potential(potential, task=task, device=self.classifier.device)
+            self.potential_card: ModelCard = card
+            if card.render != self.render_config:
+                raise ValueError(
+                    f"{self.name}: the potential {potential} was trained on {card.render.size} px frames of camera "
+                    f"{card.render.camera!r}, the motion model on {self.render_config.size} px of "
+                    f"{self.render_config.camera!r}: both must read the same frames"
+                )
 
     @property
     def stage_dim(self) -> int:
@@ -119,7 +141,26 @@ class ImageProgressReward(MotionImageReward):
         labels = self._labels(sims)
         self._observed(batch, sims)  # measured on the agent's transitions (refresh_every, refresh_steps=0)
         goal = (labels == self.task.n) & (next_stage == self.task.n)
-        return (self.stage_value * (next_stage - stage) + self.goal_reward * goal).astype(np.float32)
+        progress = next_stage - stage
+        if self.potential is not None:
+            frames, next_frames = self._frames(batch, "frames", "next_frames")
+            progress = progress + self.psi(next_frames, next_stage) - self.psi(frames, stage)
+        return (self.stage_value * progress + self.goal_reward * goal).astype(np.float32)
+
+    def psi(self, frames: np.ndarray, stage: np.ndarray) -> np.ndarray:
+        """``(B,)`` ψ̂ of each frame at its stage (the ``potential`` model's output of that stage)."""
+        if self.potential is None:
+            raise ValueError(f"{self.name}: no potential model (option potential=CKPT)")
+        with _torch_threads(self.threads):
+            values = self.potential.predict(np.asarray(frames), batch_size=self.batch_size)
+        return values[np.arange(len(values)), np.asarray(stage, dtype=np.int64)].astype(np.float64)
+
+    def describe(self) -> str:
+        text = super().describe()
+        if self.potential is None:
+            return text
+        card = self.potential_card
+        return f"{text}; potential {self.potential_path} ({card.model.arch}, {card.pretrained.describe()})"
 
     def _observed(self, batch: Transitions, sims: np.ndarray) -> np.ndarray:
         """The refresher (measure-only) labels the raw states under the stage one-hots."""
