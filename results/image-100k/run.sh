@@ -21,6 +21,10 @@
 #   ARM=stages     REWARD=motion-image-progress (the motion model's stage tracker, each stage paid once, the
 #                  goal calls per step) on the motion-image model, with ARM=confident's min_confidence, measured
 #                  (refresh_steps=0) and never fine-tuned (the reward does not fine-tune)
+#   ARM=potential  ARM=stages with the one-frame image potential (potential=models/agents/TASK/potential.safetensors,
+#                  results/vision-agents/potential.sh): Phi(o, k) = k + psi-hat_k(o), the within-stage term read
+#                  from the frame
+# STEPS (default 100000) sets the budget.
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
@@ -31,23 +35,25 @@ case $ARM in
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
-  confident|confident-refresh|adaptive-refresh|stages)
+  confident|confident-refresh|adaptive-refresh|stages|potential)
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
     OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=0"
-    [ "$ARM" != confident ] && [ "$ARM" != stages ] && OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"
+    [ "$ARM" = potential ] && OPTS="$OPTS --reward-option potential=models/agents/$TASK/potential.safetensors"
+    [ "$ARM" != confident ] && [ "$ARM" != stages ] && [ "$ARM" != potential ] && OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"
     [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh or stages, got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages or potential, got $ARM" >&2; exit 2 ;;
 esac
-if [ "$ARM" = stages ] && [ "$REWARD" != motion-image-progress ]; then
-  echo "ARM=stages is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
+if { [ "$ARM" = stages ] || [ "$ARM" = potential ]; } && [ "$REWARD" != motion-image-progress ]; then
+  echo "ARM=$ARM is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
 fi
 MODEL=${REWARD/motion-image-progress/motion-image}   # it scores with the motion-image model
+STEPS=${STEPS:-100000}
 OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)
 $CM train --task "$TASK" --reward "$REWARD" --reward-option "model=models/agents/$TASK/$MODEL.safetensors" \
-  --reward-option refresh_every=${EVERY:-10000} $OPTS --steps 100000 --seed "$SEED" --eval-every 10000 \
+  --reward-option refresh_every=${EVERY:-10000} $OPTS --steps "$STEPS" --seed "$SEED" --eval-every 10000 \
   --eval-episodes 10 --updates-per-episode 25 --warmup 5000 \
   --agent hidden_dim=128 --agent std_decay_samples=100000 --agent n_step=3 --out "$OUT" --no-progress
 echo "$TASK $REWARD $ARM seed$SEED $(( $(date +%s) - start )) s" >> results/image-100k/wall-times.txt
-flock /tmp/clipmotion-grid-500k.lock bash results/commit-trial.sh "results/image-100k: $TASK $REWARD $ARM seed $SEED (100K samples)" "$OUT" results/image-100k/wall-times.txt
+flock /tmp/clipmotion-grid-500k.lock bash results/commit-trial.sh "results/image-100k: $TASK $REWARD $ARM seed $SEED ($STEPS samples)" "$OUT" results/image-100k/wall-times.txt
