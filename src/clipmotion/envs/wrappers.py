@@ -19,7 +19,15 @@ import gymnasium as gym
 import numpy as np
 
 from clipmotion.motions import Scene
-from clipmotion.rewards import MotionLabeller, RewardModel, StageTracker, StateMotionReward, Transitions, stage_dim
+from clipmotion.rewards import (
+    MotionLabeller,
+    RewardModel,
+    StageTracker,
+    StateMotionReward,
+    Transitions,
+    stage_dim,
+    tracks_stage_from_frames,
+)
 from clipmotion.tasks import TaskSpec
 
 
@@ -89,9 +97,8 @@ class MotionReward(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, reward: RewardModel | None = None, task: TaskSpec | None = None) -> None:
-        observe = getattr(reward, "observe", None)  # an image reward that tracks the stage from frames
-        self._image_stage = callable(observe)
-        super().__init__(observe(env) if self._image_stage else env)  # type: ignore[misc]
+        self._image_stage = tracks_stage_from_frames(reward)
+        super().__init__(reward.observe(env) if self._image_stage else env)  # type: ignore[union-attr]
         task = task or getattr(env, "task", None) or getattr(reward, "task", None)
         if task is None:
             raise ValueError("MotionReward needs a task: wrap an env from make_env or pass task=")

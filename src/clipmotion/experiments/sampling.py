@@ -23,7 +23,7 @@ from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
 from clipmotion.experiments.rewards import build_reward
 from clipmotion.ray_cluster import init_ray
-from clipmotion.rewards import Transitions
+from clipmotion.rewards import Transitions, tracks_stage_from_frames
 from clipmotion.seeds import derived_seed
 
 BACKENDS = ("inprocess", "ray")
@@ -76,9 +76,8 @@ def observe_stage_of(reward_model: Any, env: Any, track: bool) -> Any:
     """``env`` as the agent of ``reward_model`` observes it: with the stage an image reward tracks
     itself (``motion-image-progress``: its ``observe``), else with the state labeller's stage when
     ``track`` (``motion-progress``), else as it is."""
-    observe = getattr(reward_model, "observe", None)
-    if observe is not None:
-        return observe(env)
+    if tracks_stage_from_frames(reward_model):
+        return reward_model.observe(env)
     return observe_stage(env, track)
 
 

@@ -41,7 +41,7 @@ from clipmotion.experiments.run_dir import (
     read_checkpoint_file,
 )
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
-from clipmotion.rewards import RewardModel, counterfactual_lanes, option_value, stage_dim
+from clipmotion.rewards import RewardModel, counterfactual_lanes, option_value, stage_dim, tracks_stage_from_frames
 from clipmotion.seeds import eval_seed, replay_rng
 from clipmotion.tasks import TaskSpec, load_task
 
@@ -289,7 +289,7 @@ def _check_reward_state(config: TrainConfig, loaded: LoadedCheckpoint | None) ->
 
 def _image_stage_model(model: Any) -> Any:
     """``model`` if it is an image reward that tracks the stage from frames (it has ``observe``), else None."""
-    return model if callable(getattr(model, "observe", None)) else None
+    return model if tracks_stage_from_frames(model) else None
 
 
 def _lanes(config: TrainConfig, model: RewardModel, task: TaskSpec) -> int:

@@ -17,6 +17,7 @@ from clipmotion.rewards.progress import (
     counterfactual_lanes,
     episode_rewards,
     stage_dim,
+    tracks_stage_from_frames,
 )
 
 __all__ = [
@@ -36,4 +37,5 @@ __all__ = [
     "option_value",
     "register_reward",
     "stage_dim",
+    "tracks_stage_from_frames",
 ]

@@ -375,4 +375,11 @@ def stage_dim(model: object) -> int:
     return int(getattr(model, "stage_dim", 0))
 
 
+def tracks_stage_from_frames(model: object) -> bool:
+    """The reward model tracks the stage itself, from frames (``motion-image-progress``): it wraps
+    an env in its own stage observation with ``observe(env)``, which renders and scores every step,
+    in place of the state labeller's :class:`StageTracker`."""
+    return callable(getattr(model, "observe", None))
+
+
 register_reward(ProgressReward.name, ProgressReward)
