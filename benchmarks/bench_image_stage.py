@@ -9,9 +9,12 @@ batch again for the goal calls. Three ways to run one 100-step episode, alternat
 * ``progress, texts cached``: ``ImageStageObservation`` as shipped (the class texts encoded once
   per episode, ``start_episode``), then the reward's batched scoring;
 * ``progress, texts per pair``: the same with the texts encoded at every pair (what a naive
-  per-step call of ``similarities`` does).
+  per-step call of ``similarities`` does);
+* ``progress + potential``: ``progress, texts cached`` with the one-frame image potential
+  (``potential=CKPT``, :mod:`clipmotion.vision.potential`): the reward also runs ψ̂ on the
+  episode's frames, once batched.
 
-The model is the ``small`` config at 64 px (``results/vision-agents``' models) with random weights
+The models are the ``small`` config at 64 px (``results/vision-agents``' models) with random weights
 (speed does not depend on them). Medians over ``--repeats`` episodes, one torch thread.
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_image_stage.py --repeats 15
@@ -48,6 +51,20 @@ def random_checkpoint(folder: Path, size: int) -> Path:
     return path
 
 
+def random_potential(folder: Path, size: int) -> Path:
+    from clipmotion.vision.potential import KIND, ImagePotential, save_potential
+
+    task = load_task(TASK)
+    config, render = ModelConfig("small", size, 1), RenderConfig(size, "corner2")
+    with quiet_open_clip():
+        model = ImagePotential.build(config, render, task.n + 1, PretrainedSource("none"))
+    path = folder / "potential.safetensors"
+    save_potential(
+        path, model, ModelCard(KIND, task.name, str(task.source), (), config, render, PretrainedSource("none"))
+    )
+    return path
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--repeats", type=int, default=15)
@@ -63,12 +80,16 @@ def main() -> None:
         progress = make_reward("motion-image-progress", task, model=str(path))
         naive = make_reward("motion-image-progress", task, model=str(path))
         naive.start_episode = lambda: None  # type: ignore[method-assign]  # texts encoded at every pair
+        psi = random_potential(Path(tmp), args.size)
+        shaped = make_reward("motion-image-progress", task, model=str(path), potential=str(psi))
         envs = {
             "motion-image": make_env(task, render=image.render_config, seed=0),
             "progress, texts cached": progress.observe(make_env(task, render=image.render_config, seed=0)),
             "progress, texts per pair": naive.observe(make_env(task, render=image.render_config, seed=0)),
+            "progress + potential": shaped.observe(make_env(task, render=image.render_config, seed=0)),
         }
-        models = {"motion-image": image, "progress, texts cached": progress, "progress, texts per pair": naive}
+        models = {"motion-image": image, "progress, texts cached": progress, "progress, texts per pair": naive,
+                  "progress + potential": shaped}  # fmt: skip
         actions = np.random.default_rng(0).uniform(-1, 1, (100, 4)).astype(np.float32)
         times: dict[str, list[float]] = {k: [] for k in envs}
         for r in range(args.repeats + 1):
