@@ -24,7 +24,7 @@
 #   ARM=potential  ARM=stages with the one-frame image potential (potential=models/agents/TASK/potential.safetensors,
 #                  results/vision-agents/potential.sh): Phi(o, k) = k + psi-hat_k(o), the within-stage term read
 #                  from the frame
-# STEPS (default 100000) sets the budget.
+# STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated.
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
@@ -52,7 +52,7 @@ STEPS=${STEPS:-100000}
 OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)
 $CM train --task "$TASK" --reward "$REWARD" --reward-option "model=models/agents/$TASK/$MODEL.safetensors" \
-  --reward-option refresh_every=${EVERY:-10000} $OPTS --steps "$STEPS" --seed "$SEED" --eval-every 10000 \
+  --reward-option refresh_every=${EVERY:-10000} $OPTS --steps "$STEPS" --seed "$SEED" --eval-every "${EVAL_EVERY:-10000}" \
   --eval-episodes 10 --updates-per-episode 25 --warmup 5000 \
   --agent hidden_dim=128 --agent std_decay_samples=100000 --agent n_step=3 --out "$OUT" --no-progress
 echo "$TASK $REWARD $ARM seed$SEED $(( $(date +%s) - start )) s" >> results/image-100k/wall-times.txt
