@@ -14,7 +14,6 @@ Usage: PYTHONPATH=src python results/image-100k/stage-fractions.py OUT.md RUN_DI
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from pathlib import Path
@@ -89,6 +88,7 @@ def main() -> None:
         "| run | samples | success | steps per motion (state labeller) | image stage vs state stage: same / ahead / behind |",
         "|---|---|---|---|---|",
     ]
+    header = len(lines)
     for run in runs:
         if not (run / "checkpoints").is_dir():
             print(f"stage-fractions: {run} has no checkpoints: left out", file=sys.stderr)
@@ -98,7 +98,7 @@ def main() -> None:
     tmp = out.with_suffix(".tmp")
     tmp.write_text("\n".join(lines) + "\n")
     tmp.replace(out)
-    print(f"wrote {out} ({json.dumps(len(lines) - 8)} runs)")
+    print(f"wrote {out} ({len(lines) - header} runs)")
 
 
 if __name__ == "__main__":
