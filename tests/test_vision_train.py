@@ -869,3 +869,28 @@ def test_image_progress_with_a_potential_pays_its_frames_potential_and_a_loop_no
     lr = reward.rewards(Transitions(aug[:-1], aug[1:], frames=loop[:-1], next_frames=loop[1:]))
     goal_calls = (clf.similarities(loop[:-1], loop[1:]).argmax(1) == TASK.n) & (k == TASK.n)
     assert lr.sum() == pytest.approx(0.5 * goal_calls.sum(), abs=1e-4)
+
+
+def test_image_progress_advance_next_moves_one_stage_at_a_time_on_rendered_frames(trained):
+    """``advance="next"``: a label further ahead than the next stage leaves the stage where it is."""
+    from clipmotion.envs.episode import run_episode
+
+    path, clf, _ = trained
+    with pytest.raises(ValueError, match="'advance' must be one of any, next"):
+        _image_progress(path, advance="max")
+    reward = _image_progress(path, advance="next")
+    assert [reward.next_stage(1, label) for label in (0, 1, 2, 3, 4)] == [1, 1, 2, 1, 1]
+    env = reward.observe(make_env(TASK, render=reward.render_config, episode_steps=60, seed=1))
+    rng = np.random.default_rng(0)
+    try:
+        steps = run_episode(env, lambda _o, _t: rng.uniform(-1, 1, 4).astype(np.float32), seed=1, render_fn=env.render)
+    finally:
+        env.close()
+    frames = np.stack(steps.frames)
+    labels = clf.similarities(frames[:-1], frames[1:]).argmax(1)
+    expected = [0]
+    for label in labels:
+        expected.append(expected[-1] + 1 if label == expected[-1] + 1 else expected[-1])
+    _, stage = reward.split(steps.observations)
+    np.testing.assert_array_equal(stage, expected)
+    assert np.all(np.diff(stage) <= 1)

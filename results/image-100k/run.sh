@@ -24,6 +24,8 @@
 #   ARM=potential  ARM=stages with the one-frame image potential (potential=models/agents/TASK/potential.safetensors,
 #                  results/vision-agents/potential.sh): Phi(o, k) = k + psi-hat_k(o), the within-stage term read
 #                  from the frame
+#   ARM=stages-next, ARM=potential-next  ARM=stages, ARM=potential with advance=next: the stage moves one at a
+#                  time (k+1 only on a pair the model calls motion k+1), not to the running maximum of the labels
 # STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated.
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
@@ -35,16 +37,17 @@ case $ARM in
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
-  confident|confident-refresh|adaptive-refresh|stages|potential)
+  confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next)
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
     OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=0"
-    [ "$ARM" = potential ] && OPTS="$OPTS --reward-option potential=models/agents/$TASK/potential.safetensors"
-    [ "$ARM" != confident ] && [ "$ARM" != stages ] && [ "$ARM" != potential ] && OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"
+    case $ARM in potential*) OPTS="$OPTS --reward-option potential=models/agents/$TASK/potential.safetensors" ;; esac
+    case $ARM in *-next) OPTS="$OPTS --reward-option advance=next" ;; esac
+    case $ARM in confident|stages*|potential*) ;; *) OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;; esac
     [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages or potential, got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next or potential-next, got $ARM" >&2; exit 2 ;;
 esac
-if { [ "$ARM" = stages ] || [ "$ARM" = potential ]; } && [ "$REWARD" != motion-image-progress ]; then
+if case $ARM in stages*|potential*) true ;; *) false ;; esac && [ "$REWARD" != motion-image-progress ]; then
   echo "ARM=$ARM is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
 fi
 MODEL=${REWARD/motion-image-progress/motion-image}   # it scores with the motion-image model

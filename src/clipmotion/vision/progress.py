@@ -9,7 +9,8 @@ state reward's cure, ``motion-progress`` (:mod:`clipmotion.rewards.progress`), t
 task's stage; this is its image counterpart, with the stage tracked from images:
 
 * **stage** ``k`` = the highest label the *image model* gave a pair so far in the episode
-  (0 at reset), ``k' = max(k, I(o, o'))`` with ``I`` as ``motion-image`` labels (arg-max class,
+  (0 at reset), ``k' = max(k, I(o, o'))`` (option ``advance="next"``: one stage at a time) with ``I`` as
+  ``motion-image`` labels (arg-max class,
   ``min_confidence`` applied, so an unsure pair never advances the stage); the agent observes
   it as a one-hot of ``n + 1`` values appended to the state (:class:`ImageStageObservation`,
   which renders and scores every step, because the next action depends on it);
@@ -46,18 +47,28 @@ from clipmotion.vision.checkpoint import ModelCard
 from clipmotion.vision.potential import ImagePotential, load_potential
 from clipmotion.vision.reward import MotionImageReward, _torch_threads
 
+ADVANCES = ("any", "next")
+"""How ``motion-image-progress``'s stage follows the labels (its ``advance`` option)."""
+
 
 class ImageProgressReward(MotionImageReward):
     """Stage progress from the image motion model's labels; only the model's goal calls pay per step.
 
     Options: ``model`` (a motion checkpoint), ``min_confidence`` (as ``motion-image``),
-    ``stage_value`` w (1), ``goal_reward`` g (1), ``potential`` (an image-potential checkpoint,
+    ``stage_value`` w (1), ``goal_reward`` g (1), ``advance`` (``"any"``, default, or ``"next"``),
+    ``potential`` (an image-potential checkpoint,
     :mod:`clipmotion.vision.potential`; none by default), and the scoring options of
     ``motion-image`` (``device``, ``batch_size``, ``threads``, ``precision``).
 
     With ``potential``, the stage term becomes a potential of (frame, stage),
     ``Φ(o, k) = w · (k + ψ̂_k(o))``, and ``r = Φ(o', k') − Φ(o, k) + g · [k' = n and I = n]``:
     the within-stage term of ``motion-progress`` read from the frame ``o`` alone.
+
+    ``advance="next"``: the stage moves only to the *next* one, ``k' = k + 1`` when the model calls
+    the pair motion ``k + 1``, else ``k' = k``; a label further ahead is not enough. Why: with the
+    running maximum (``"any"``) one false *slide* or *goal* call early in an episode moves the stage
+    forward for good — the agents of ``results/image-potential-40k`` observed a stage ahead of the
+    state labeller's on ~90% of their steps and farmed the goal calls that pay at the goal stage.
     """
 
     name = "motion-image-progress"
@@ -69,6 +80,7 @@ class ImageProgressReward(MotionImageReward):
         stage_value: float = 1.0,
         goal_reward: float = 1.0,
         potential: str | Path | None = None,
+        advance: str = "any",
         **kw: Any,
     ) -> None:
         refresh = sorted(k for k in kw if k.startswith("refresh_"))
@@ -83,8 +95,12 @@ class ImageProgressReward(MotionImageReward):
         for key, value in (("stage_value", stage_value), ("goal_reward", goal_reward)):
             if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < 0:
                 raise ValueError(f"{self.name} option {key!r} must be a finite number >= 0, got {value!r}")
+        if advance not in ADVANCES:
+            raise ValueError(f"{self.name} option 'advance' must be one of {', '.join(ADVANCES)}, got {advance!r}")
         super().__init__(task, model=model, **kw)
         self.stage_value, self.goal_reward = float(stage_value), float(goal_reward)
+        self.advance = advance
+        """How a label moves the stage: ``any`` (to any higher label) or ``next`` (one stage at a time)."""
         self.tracker = StageTracker(task)
         """The one-hot layout of ``motion-progress``'s stage (its labels are the image model's here)."""
         self.dim = self.tracker.dim
@@ -114,6 +130,12 @@ class ImageProgressReward(MotionImageReward):
     def augment(self, obs: np.ndarray, stage: int) -> np.ndarray:
         """A raw state with the stage's one-hot appended (:meth:`StageTracker.augment`)."""
         return self.tracker.augment(obs, stage)
+
+    def next_stage(self, stage: int, label: int) -> int:
+        """The stage after a pair labelled ``label`` at ``stage`` (see ``advance``)."""
+        if self.advance == "next":
+            return stage + 1 if label == stage + 1 else stage
+        return max(stage, label)
 
     def start_episode(self) -> None:
         """Encode the class texts for the pairs :meth:`label_pair` scores until the next call (the
@@ -173,7 +195,8 @@ class ImageProgressReward(MotionImageReward):
 
 
 class ImageStageObservation(gym.Wrapper):
-    """Append the one-hot of the stage that an image motion model tracks: ``k' = max(k, I(o, o'))``.
+    """Append the one-hot of the stage that an image motion model tracks: ``k' = max(k, I(o, o'))``
+    (with the reward's ``advance="next"``, ``k + 1`` only when ``I = k + 1``).
 
     The env must render the frames the model was trained on (``make_env(task, render=
     reward.render_config)``). Every step renders the new frame and scores the pair; ``render()``
@@ -218,7 +241,7 @@ class ImageStageObservation(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         frame = self._frame_now()
         label = self.reward_model.label_pair(self._frame, frame)
-        self._frame, self._stage = frame, max(self._stage, label)
+        self._frame, self._stage = frame, self.reward_model.next_stage(self._stage, label)
         aug = self.reward_model.augment(obs, self._stage).astype(self.observation_space.dtype)
         return aug, reward, terminated, truncated, {**info, "stage": self._stage, "image_motion": label}
 
