@@ -24,13 +24,13 @@ from clipmotion.rewards import StageTracker
 from clipmotion.vision import load_model
 from clipmotion.vision.datasets import read_split
 from clipmotion.vision.metrics import motion_labels
+from clipmotion.vision.progress import advance_stage
 
 
 def stages(labels: np.ndarray, rule: str) -> np.ndarray:
     out = [0]
     for label in labels:
-        k = out[-1]
-        out.append(max(k, int(label)) if rule == "any" else (k + 1 if label == k + 1 else k))
+        out.append(advance_stage(out[-1], int(label), rule))
     return np.asarray(out)
 
 

@@ -51,6 +51,14 @@ ADVANCES = ("any", "next")
 """How ``motion-image-progress``'s stage follows the labels (its ``advance`` option)."""
 
 
+def advance_stage(stage: int, label: int, advance: str = "any") -> int:
+    """The stage after a pair labelled ``label`` at ``stage``: the running maximum (``any``), or
+    ``stage + 1`` only for ``label == stage + 1`` (``next``)."""
+    if advance == "next":
+        return stage + 1 if label == stage + 1 else stage
+    return max(stage, label)
+
+
 class ImageProgressReward(MotionImageReward):
     """Stage progress from the image motion model's labels; only the model's goal calls pay per step.
 
@@ -133,9 +141,7 @@ class ImageProgressReward(MotionImageReward):
 
     def next_stage(self, stage: int, label: int) -> int:
         """The stage after a pair labelled ``label`` at ``stage`` (see ``advance``)."""
-        if self.advance == "next":
-            return stage + 1 if label == stage + 1 else stage
-        return max(stage, label)
+        return advance_stage(stage, label, self.advance)
 
     def start_episode(self) -> None:
         """Encode the class texts for the pairs :meth:`label_pair` scores until the next call (the
