@@ -46,6 +46,7 @@ from clipmotion.files import atomic_write, atomic_write_json
 from clipmotion.rewards import ProgressReward, StageTracker
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import META_KEY, ModelCard, check_card, read_card
+from clipmotion.vision.datasets import split_episodes
 from clipmotion.vision.model import (
     ModelConfig,
     PretrainedSource,
@@ -197,36 +198,16 @@ def read_frames(
 ) -> FrameSet:
     """The ``split`` (``train``, ``val`` or ``all``, by episode as :func:`~clipmotion.vision.datasets.read_split`)
     of a dataset folder, frame by frame with states and stages."""
-    from clipmotion.data.dataset import episode_split, read_shard
-
-    data_dir = Path(data_dir)
-    ds = episode_split(data_dir, split=split, val_fraction=val_fraction, seed=seed)
-    if task is not None and ds.task.name != task.name:
-        raise ValueError(f"{data_dir}: a dataset of task {ds.task.name!r}, not {task.name!r}")
-    camera = ds.manifest.render_camera
-    if camera is None:
-        raise ValueError(f"{data_dir}: the manifest does not say which camera rendered the frames")
-    keep = set(int(e) for e in ds.episodes)
-    tracker = StageTracker(ds.task)
+    spec, camera, split_eps = split_episodes(data_dir, task, split, val_fraction, seed)
+    tracker = StageTracker(spec)
     frames, states, stages, episodes, policies = [], [], [], [], []
-    for path in ds.shards:
-        data, shard_frames = read_shard(path, frames=True)
-        assert shard_frames is not None
-        for i in range(len(data.length)):
-            ep = int(data.episode_index[i])
-            if ep not in keep:
-                continue
-            frows, rows = data.episode_slices(i)
-            f = shard_frames[frows]
-            frames.append(f)
-            states.append(data.observations[frows])
-            stages.append(tracker.stages(data.labels[rows]))
-            episodes.append(np.full(len(f), ep, dtype=np.int64))
-            policies.append(np.full(len(f), str(data.policy[i]), dtype=object))
-        del shard_frames
-    if not frames:
-        raise ValueError(f"{data_dir}: split {split!r} has no episodes")
-    render = RenderConfig(size=int(frames[0].shape[1]), camera=str(camera))
+    for e in split_eps:
+        frames.append(e.frames)
+        states.append(e.observations)
+        stages.append(tracker.stages(e.labels))
+        episodes.append(np.full(len(e.frames), e.episode, dtype=np.int64))
+        policies.append(np.full(len(e.frames), e.policy, dtype=object))
+    render = RenderConfig(size=int(frames[0].shape[1]), camera=camera)
     return FrameSet(
         np.concatenate(frames),
         np.concatenate(states),
