@@ -862,6 +862,11 @@ def test_image_progress_with_a_potential_pays_its_frames_potential_and_a_loop_no
     goal = (labels == TASK.n) & (stage[1:] == TASK.n)
     np.testing.assert_allclose(r, 2.0 * (np.diff(stage) + psi2 - psi) + 0.5 * goal, atol=1e-5)
     assert np.abs(psi2 - psi).max() > 0, "the potential should tell some of these frames apart"
+    # consecutive pairs (each o the o' before it) are scored once per frame; shuffled, pair by pair
+    assert np.array_equal(o[1:], o2[:-1]), "the pairs above should be one episode's consecutive steps"
+    perm = np.random.default_rng(0).permutation(len(o))
+    shuffled = reward.rewards(Transitions(obs[:-1][perm], obs[1:][perm], frames=o[perm], next_frames=o2[perm]))
+    np.testing.assert_allclose(shuffled, r[perm], atol=1e-5)
     # a loop: frames f_0 .. f_m, f_0 again, all at one stage
     loop = np.concatenate([o[:10], o[:1]])
     k = int(stage[-1])

@@ -172,7 +172,8 @@ class ImageProgressReward(MotionImageReward):
         progress = next_stage - stage
         if self.potential is not None:
             frames, next_frames = self._frames(batch, "frames", "next_frames")
-            progress = progress + self.psi(next_frames, next_stage) - self.psi(frames, stage)
+            before, after = self.psi_pairs(frames, next_frames, stage, next_stage)
+            progress = progress + after - before
         return (self.stage_value * progress + self.goal_reward * goal).astype(np.float32)
 
     def psi(self, frames: np.ndarray, stage: np.ndarray) -> np.ndarray:
@@ -182,6 +183,24 @@ class ImageProgressReward(MotionImageReward):
         with _torch_threads(self.threads):
             values = self.potential.predict(np.asarray(frames), batch_size=self.batch_size)
         return values[np.arange(len(values)), np.asarray(stage, dtype=np.int64)].astype(np.float64)
+
+    def psi_pairs(
+        self, frames: np.ndarray, next_frames: np.ndarray, stage: np.ndarray, next_stage: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """ψ̂ of each pair's two frames at their stages, ``(ψ̂_k(o), ψ̂_k'(o'))``. When the pairs are
+        consecutive steps of one episode (each ``o`` the ``o'`` before it, as the sampler's episode
+        batches are), every frame is scored once, not twice."""
+        if len(frames) > 1 and np.array_equal(frames[1:], next_frames[:-1]):
+            every = np.concatenate([frames, next_frames[-1:]])
+            if self.potential is None:
+                raise ValueError(f"{self.name}: no potential model (option potential=CKPT)")
+            with _torch_threads(self.threads):
+                values = self.potential.predict(every, batch_size=self.batch_size).astype(np.float64)
+            rows = np.arange(len(frames))
+            return values[rows, np.asarray(stage, dtype=np.int64)], values[
+                rows + 1, np.asarray(next_stage, dtype=np.int64)
+            ]
+        return self.psi(frames, stage), self.psi(next_frames, next_stage)
 
     def describe(self) -> str:
         text = super().describe()
