@@ -2,12 +2,13 @@
 
 An image-reward episode of ``motion-image`` renders every step and scores the episode's pairs in
 one batch at its end. ``motion-image-progress`` also has to label every pair *as the agent acts*
-(the next observation carries the stage), one pair per model call; its reward then scores the
-batch again for the goal calls. Three ways to run one 100-step episode, alternating:
+(the next observation carries the stage), one pair per model call; its reward then reuses those
+scores for the goal calls (``_episode_similarities``; before 2026-12-18's eleventh session it scored
+the batch again). Four ways to run one 100-step episode, alternating:
 
 * ``motion-image``: env steps + renders + one batched scoring of the 100 pairs;
 * ``progress, texts cached``: ``ImageStageObservation`` as shipped (the class texts encoded once
-  per episode, ``start_episode``), then the reward's batched scoring;
+  per episode, ``start_episode``), then the reward on the episode's batch;
 * ``progress, texts per pair``: the same with the texts encoded at every pair (what a naive
   per-step call of ``similarities`` does);
 * ``progress + potential``: ``progress, texts cached`` with the one-frame image potential

@@ -899,3 +899,29 @@ def test_image_progress_advance_next_moves_one_stage_at_a_time_on_rendered_frame
     _, stage = reward.split(steps.observations)
     np.testing.assert_array_equal(stage, expected)
     assert np.all(np.diff(stage) <= 1)
+
+
+def test_image_progress_reuses_the_stage_trackers_scores_for_its_episode_batch(trained, monkeypatch):
+    """The sampler's batch right after an episode is scored by the stage tracker already: the reward
+    reuses those similarities (no second pass of the model) and pays what a fresh scoring pays."""
+    from clipmotion.envs.episode import run_episode
+
+    path, _, _ = trained
+    reward, fresh = _image_progress(path), _image_progress(path)
+    env = reward.observe(make_env(TASK, render=reward.render_config, episode_steps=40, seed=2))
+    rng = np.random.default_rng(1)
+    try:
+        steps = run_episode(env, lambda _o, _t: rng.uniform(-1, 1, 4).astype(np.float32), seed=2, render_fn=env.render)
+    finally:
+        env.close()
+    frames, obs = np.stack(steps.frames), steps.observations
+    batch = Transitions(obs[:-1], obs[1:], frames=frames[:-1], next_frames=frames[1:])
+    expected = fresh.rewards(batch)
+    calls = []
+    monkeypatch.setattr(reward, "similarities", lambda b: calls.append(len(b.obs)) or fresh.similarities(b))
+    np.testing.assert_allclose(reward.rewards(batch), expected, atol=1e-6)
+    assert calls == [], "the episode's own pairs should not be scored again"
+    # any other batch (here the first 10 of those pairs) is scored as it comes
+    part = Transitions(obs[:-1][:10], obs[1:][:10], frames=frames[:-1][:10], next_frames=frames[1:][:10])
+    np.testing.assert_allclose(reward.rewards(part), fresh.rewards(part), atol=1e-6)
+    assert calls == [10]

@@ -113,6 +113,10 @@ class ImageProgressReward(MotionImageReward):
         """The one-hot layout of ``motion-progress``'s stage (its labels are the image model's here)."""
         self.dim = self.tracker.dim
         self._episode_text: torch.Tensor | None = None
+        self._seen_frames: list[np.ndarray] = []
+        """The frames :meth:`label_pair` scored since :meth:`start_episode`: ``o_0``, then each ``o'``."""
+        self._seen_sims: list[np.ndarray] = []
+        """Their pairs' similarities, in order (what :meth:`rewards` reuses for that episode's batch)."""
         self.potential: ImagePotential | None = None
         """The one-frame ψ̂ (``potential=CKPT``); None: stages only."""
         self.potential_path = None if potential is None else str(potential)
@@ -148,6 +152,7 @@ class ImageProgressReward(MotionImageReward):
         weights do not change within an episode)."""
         with _torch_threads(self.threads):
             self._episode_text = self.classifier.text_features(self.precision)
+        self._seen_frames, self._seen_sims = [], []
 
     def label_pair(self, frame: np.ndarray, next_frame: np.ndarray) -> int:
         """The model's label of one pair of frames ``(o, o')``, as :meth:`labels` gives it (with the
@@ -157,7 +162,27 @@ class ImageProgressReward(MotionImageReward):
                 np.asarray(frame)[None], np.asarray(next_frame)[None], batch_size=1, precision=self.precision,
                 text=self._episode_text,
             )  # fmt: skip
+        if not self._seen_frames:
+            self._seen_frames.append(np.asarray(frame))
+        self._seen_frames.append(np.asarray(next_frame))
+        self._seen_sims.append(sims[0])
         return int(self._labels(sims)[0])
+
+    def _episode_similarities(self, batch: Transitions) -> np.ndarray:
+        """The batch's similarities: those :meth:`label_pair` computed as the episode ran, when the
+        batch is exactly that episode's pairs (the sampler's batch, right after the episode), else
+        scored now. The stage tracker has already scored every pair of an episode it observed, so
+        the goal calls need no second pass of the model over them."""
+        frames, next_frames = self._frames(batch, "frames", "next_frames")
+        seen = self._seen_frames
+        if (
+            len(self._seen_sims) == len(frames) > 0
+            and np.array_equal(frames[1:], next_frames[:-1])
+            and np.array_equal(frames[0], seen[0])
+            and np.array_equal(next_frames, np.stack(seen[1:]))
+        ):
+            return np.stack(self._seen_sims)
+        return self.similarities(batch)
 
     def rewards(self, batch: Transitions) -> np.ndarray:
         """``w · (k' − k) + g · [k' = n and I = n]``; the stages are read from the augmented states."""
@@ -165,7 +190,7 @@ class ImageProgressReward(MotionImageReward):
         _, next_stage = self.split(batch.next_obs)
         if np.any(next_stage < stage):
             raise ValueError(f"{self.name}: a stage fell within a transition; the observations are not one episode's")
-        sims = self.similarities(batch)
+        sims = self._episode_similarities(batch)
         labels = self._labels(sims)
         self._observed(batch, sims)  # measured on the agent's transitions (refresh_every, refresh_steps=0)
         goal = (labels == self.task.n) & (next_stage == self.task.n)
