@@ -6,7 +6,8 @@ final checkpoint for 5 episodes × 500 steps (the evaluation horizon, seeds 0–
 evaluator's env (rendered, the stage from the image model, `ImageStageObservation`), and labels
 the raw states with the state labeller. Per run, one table row: success, the steps per motion
 (state labeller, as motion-fractions.md), and the image stage against the state stage (the
-running maximum of the state labels) — the fraction of steps where they agree, where the image
+state labels' stage by the run's own `advance` rule: the running maximum, or one stage at a
+time) — the fraction of steps where they agree, where the image
 stage is ahead (the model advanced on a pair the labeller did not call that motion) and behind.
 
 Usage: PYTHONPATH=src python results/image-100k/stage-fractions.py OUT.md RUN_DIR...
@@ -31,8 +32,18 @@ from clipmotion.experiments.run_dir import RunDir, load_checkpoint  # noqa: E402
 from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
 from clipmotion.rewards import MotionLabeller  # noqa: E402
 from clipmotion.tasks import load_task  # noqa: E402
+from clipmotion.vision.progress import advance_stage  # noqa: E402
 
 EPISODES, STEPS = 5, 500
+
+
+def state_stages(labels: np.ndarray, advance: str) -> np.ndarray:
+    """The state labeller's stage after each step, by the rule the run's image stage follows."""
+    stages, stage = [], 0
+    for label in labels:
+        stage = advance_stage(stage, int(label), advance)
+        stages.append(stage)
+    return np.asarray(stages, dtype=np.int64)
 
 
 def row(run_dir: Path) -> str:
@@ -56,7 +67,7 @@ def row(run_dir: Path) -> str:
             raw, image_stage = reward.split(steps.observations)
             labels = labeller.labels(raw[:-1], raw[1:])
             counts += np.bincount(labels, minlength=task.n + 1)
-            state_stage = np.maximum.accumulate(labels)
+            state_stage = state_stages(labels, reward.advance)
             agree += int((image_stage[1:] == state_stage).sum())
             ahead += int((image_stage[1:] > state_stage).sum())
             behind += int((image_stage[1:] < state_stage).sum())
@@ -66,7 +77,8 @@ def row(run_dir: Path) -> str:
     total = counts.sum()
     fractions = ", ".join(f"{task.label_name(k)} {100 * c / total:.0f}%" for k, c in enumerate(counts) if c)
     return (
-        f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples']} | {100 * success // EPISODES}% "
+        f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples']} | {reward.advance} "
+        f"| {100 * success // EPISODES}% "
         f"| {fractions} | {agree / total:.2f} / {ahead / total:.2f} / {behind / total:.2f} |"
     )
 
@@ -82,11 +94,13 @@ def main() -> None:
         f"Each run's final checkpoint, {EPISODES} episodes × {STEPS} steps (seeds 0–{EPISODES - 1}), the stage "
         "from its image model as in training and evaluation; steps labelled by the state labeller. The image "
         "model is RANDOMLY INITIALISED and trained here (`results/vision-agents`).",
-        "*Image stage vs state stage*: fractions of the steps where the stage the agent observed (the image "
-        "model's running maximum) equals / is ahead of / is behind the state labeller's running maximum.",
+        "*Image stage vs state stage*: fractions of the steps where the stage the agent observed (from the image "
+        "model's labels) equals / is ahead of / is behind the stage the state labeller's labels give by the same "
+        "rule (*advance* `any`: the running maximum; `next`: one stage at a time, k+1 only on a motion k+1).",
         "",
-        "| run | samples | success | steps per motion (state labeller) | image stage vs state stage: same / ahead / behind |",
-        "|---|---|---|---|---|",
+        "| run | samples | advance | success | steps per motion (state labeller) "
+        "| image stage vs state stage: same / ahead / behind |",
+        "|---|---|---|---|---|---|",
     ]
     header = len(lines)
     for run in runs:
