@@ -26,7 +26,8 @@
 #                  from the frame
 #   ARM=stages-next, ARM=potential-next  ARM=stages, ARM=potential with advance=next: the stage moves one at a
 #                  time (k+1 only on a pair the model calls motion k+1), not to the running maximum of the labels
-# STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated.
+# STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated,
+# RESULTS (default results/image-100k) the folder the run folders and wall-times.txt go under.
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
 #
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
@@ -52,11 +53,12 @@ if case $ARM in stages*|potential*) true ;; *) false ;; esac && [ "$REWARD" != m
 fi
 MODEL=${REWARD/motion-image-progress/motion-image}   # it scores with the motion-image model
 STEPS=${STEPS:-100000}
-OUT=results/image-100k/$ARM/runs/$TASK/$REWARD/seed$SEED
+RESULTS=${RESULTS:-results/image-100k}
+OUT=$RESULTS/$ARM/runs/$TASK/$REWARD/seed$SEED
 start=$(date +%s)
 $CM train --task "$TASK" --reward "$REWARD" --reward-option "model=models/agents/$TASK/$MODEL.safetensors" \
   --reward-option refresh_every=${EVERY:-10000} $OPTS --steps "$STEPS" --seed "$SEED" --eval-every "${EVAL_EVERY:-10000}" \
   --eval-episodes 10 --updates-per-episode 25 --warmup 5000 \
   --agent hidden_dim=128 --agent std_decay_samples=100000 --agent n_step=3 --out "$OUT" --no-progress
-echo "$TASK $REWARD $ARM seed$SEED $(( $(date +%s) - start )) s" >> results/image-100k/wall-times.txt
-flock /tmp/clipmotion-grid-500k.lock bash results/commit-trial.sh "results/image-100k: $TASK $REWARD $ARM seed $SEED ($STEPS samples)" "$OUT" results/image-100k/wall-times.txt
+echo "$TASK $REWARD $ARM seed$SEED $(( $(date +%s) - start )) s" >> "$RESULTS/wall-times.txt"
+flock /tmp/clipmotion-grid-500k.lock bash results/commit-trial.sh "$RESULTS: $TASK $REWARD $ARM seed $SEED ($STEPS samples)" "$OUT" "$RESULTS/wall-times.txt"
