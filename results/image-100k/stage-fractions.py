@@ -6,8 +6,9 @@ final checkpoint for 5 episodes × 500 steps (the evaluation horizon, seeds 0–
 evaluator's env (rendered, the stage from the image model, `ImageStageObservation`), and labels
 the raw states with the state labeller. Per run, one table row: success, the steps per motion
 (state labeller, as motion-fractions.md), and the image stage against the state stage (the
-state labels' stage by the run's own `advance` rule: the running maximum, or one stage at a
-time) — the fraction of steps where they agree, where the image
+running maximum of the state labels, the stage of `motion-progress`, whatever the run's `advance`
+rule: the state labeller may skip a motion, slide on plate-slide-side, that the image model
+does not) — the fraction of steps where they agree, where the image
 stage is ahead (the model advanced on a pair the labeller did not call that motion) and behind.
 
 Usage: PYTHONPATH=src python results/image-100k/stage-fractions.py OUT.md RUN_DIR...
@@ -32,18 +33,8 @@ from clipmotion.experiments.run_dir import RunDir, load_checkpoint  # noqa: E402
 from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
 from clipmotion.rewards import MotionLabeller  # noqa: E402
 from clipmotion.tasks import load_task  # noqa: E402
-from clipmotion.vision.progress import advance_stage  # noqa: E402
 
 EPISODES, STEPS = 5, 500
-
-
-def state_stages(labels: np.ndarray, advance: str) -> np.ndarray:
-    """The state labeller's stage after each step, by the rule the run's image stage follows."""
-    stages, stage = [], 0
-    for label in labels:
-        stage = advance_stage(stage, int(label), advance)
-        stages.append(stage)
-    return np.asarray(stages, dtype=np.int64)
 
 
 def row(run_dir: Path) -> str:
@@ -67,7 +58,7 @@ def row(run_dir: Path) -> str:
             raw, image_stage = reward.split(steps.observations)
             labels = labeller.labels(raw[:-1], raw[1:])
             counts += np.bincount(labels, minlength=task.n + 1)
-            state_stage = state_stages(labels, reward.advance)
+            state_stage = np.maximum.accumulate(labels)  # motion-progress's stage, whatever the run's advance
             agree += int((image_stage[1:] == state_stage).sum())
             ahead += int((image_stage[1:] > state_stage).sum())
             behind += int((image_stage[1:] < state_stage).sum())
@@ -95,8 +86,8 @@ def main() -> None:
         "from its image model as in training and evaluation; steps labelled by the state labeller. The image "
         "model is RANDOMLY INITIALISED and trained here (`results/vision-agents`).",
         "*Image stage vs state stage*: fractions of the steps where the stage the agent observed (from the image "
-        "model's labels) equals / is ahead of / is behind the stage the state labeller's labels give by the same "
-        "rule (*advance* `any`: the running maximum; `next`: one stage at a time, k+1 only on a motion k+1).",
+        "model's labels, by the run's *advance* rule: `any`, the running maximum; `next`, one stage at a time) "
+        "equals / is ahead of / is behind the state labeller's running maximum (the stage of `motion-progress`).",
         "",
         "| run | samples | advance | success | steps per motion (state labeller) "
         "| image stage vs state stage: same / ahead / behind |",
