@@ -93,15 +93,28 @@ def main() -> None:
                   "progress + potential": shaped}  # fmt: skip
         actions = np.random.default_rng(0).uniform(-1, 1, (100, 4)).astype(np.float32)
         times: dict[str, list[float]] = {k: [] for k in envs}
+        last: dict[str, Transitions] = {}  # each way's latest episode batch
         for r in range(args.repeats + 1):
             for name, env in envs.items():
                 t = time.perf_counter()
                 steps = run_episode(env, lambda _o, i: actions[i], seed=r, render_fn=env.render)
                 frames = np.stack(steps.frames)
                 obs = steps.observations
-                models[name].rewards(Transitions(obs[:-1], obs[1:], frames=frames[:-1], next_frames=frames[1:]))
+                last[name] = Transitions(obs[:-1], obs[1:], frames=frames[:-1], next_frames=frames[1:])
+                models[name].rewards(last[name])
                 if r:  # the first round is warm-up
                     times[name].append(time.perf_counter() - t)
+        # the reward on the episode batch it has just tracked: the stage tracker's scores reused, against
+        # scoring the batch's pairs again (what it did before; ``similarities`` is that scoring)
+        tracked, batch = models["progress, texts cached"], last["progress, texts cached"]
+        reused, scored = [], []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            tracked.rewards(batch)
+            reused.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            tracked.similarities(batch)
+            scored.append(time.perf_counter() - t)
         for env in envs.values():
             env.close()
     base = statistics.median(times["motion-image"])
@@ -111,6 +124,9 @@ def main() -> None:
     for name, ts in times.items():
         m = statistics.median(ts)
         print(f"| {name} | {1000 * m:.0f} | {100 / m:.0f} | {m / base:.2f} |")
+    r, sc = statistics.median(reused), statistics.median(scored)
+    print(f"\nprogress, texts cached, the reward on its own episode batch: {1000 * r:.1f} ms with the "
+          f"tracker's scores reused, {1000 * sc:.1f} ms to score them again (median of {args.repeats})")  # fmt: skip
 
 
 if __name__ == "__main__":
