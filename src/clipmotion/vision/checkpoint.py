@@ -35,6 +35,14 @@ FORMAT = "clipmotion-vision/1"
 META_KEY = "clipmotion"
 
 
+def spec_text(task: TaskSpec) -> str:
+    """The task's spec file as text, for a model card ("" where the spec is not a file)."""
+    try:
+        return Path(task.source).read_text()
+    except OSError:
+        return ""
+
+
 @dataclass(frozen=True)
 class ModelCard:
     """Everything needed to rebuild and check a trained image model."""
@@ -54,11 +62,8 @@ class ModelCard:
     def new(
         cls, task: TaskSpec, kind: str, model: ModelConfig, render: RenderConfig, pretrained: PretrainedSource
     ) -> ModelCard:
-        try:
-            spec_text = Path(task.source).read_text()
-        except OSError:
-            spec_text = ""
-        return cls(kind, task.name, str(task.source), class_texts(task, kind), model, render, pretrained, spec_text)
+        texts = class_texts(task, kind)
+        return cls(kind, task.name, str(task.source), texts, model, render, pretrained, spec_text(task))
 
     def to_json(self) -> str:
         return json.dumps(

@@ -45,7 +45,7 @@ from clipmotion.envs import RenderConfig
 from clipmotion.files import atomic_write, atomic_write_json
 from clipmotion.rewards import ProgressReward, StageTracker
 from clipmotion.tasks import TaskSpec
-from clipmotion.vision.checkpoint import META_KEY, ModelCard, check_card, read_card
+from clipmotion.vision.checkpoint import META_KEY, ModelCard, check_card, read_card, spec_text
 from clipmotion.vision.datasets import split_episodes
 from clipmotion.vision.model import (
     ModelConfig,
@@ -322,7 +322,7 @@ def train_potential(
         training = {"config": asdict(config), "data": str(data_dir), "val_fraction": val_fraction,
                     "split_seed": split_seed, "frames": len(train), "history": history}  # fmt: skip
         card = ModelCard(KIND, task.name, str(task.source), (), model_cfg, train.render, pretrained,
-                         _spec_text(task), training)  # fmt: skip
+                         spec_text(task), training)  # fmt: skip
         metrics = {"model": str(out), "pretrained": pretrained.describe(), "task": task.name,
                    "targets": config.targets, "val": potential_metrics(model, val, task, config.targets)}  # fmt: skip
         if heldout is not None:
@@ -338,13 +338,6 @@ def metrics_path(checkpoint: str | Path) -> Path:
     """Where :func:`train_potential` writes a checkpoint's metrics: ``<stem>-metrics.json`` next to it."""
     p = Path(checkpoint)
     return p.with_name(p.stem + "-metrics.json")
-
-
-def _spec_text(task: TaskSpec) -> str:
-    try:
-        return Path(task.source).read_text()
-    except OSError:
-        return ""
 
 
 def describe_metrics(metrics: dict[str, Any]) -> str:
