@@ -756,10 +756,11 @@ def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(train
     module.EPISODES, module.STEPS = 2, 30
     line = module.row(tmp_path / "run")
     cells = [c.strip() for c in line.strip("|").split("|")]
-    assert cells[0].endswith("run") and cells[1] == "200" and cells[2] in ("0%", "50%", "100%")
-    same, ahead, behind = (float(v) for v in cells[4].split(" / "))
+    assert cells[0].endswith("run") and cells[1] == "200" and cells[2] == "any"  # the run's advance rule
+    assert cells[3] in ("0%", "50%", "100%")
+    same, ahead, behind = (float(v) for v in cells[5].split(" / "))
     assert same + ahead + behind == pytest.approx(1.0, abs=0.015)
-    assert "unwanted" in cells[3] or "reach" in cells[3]
+    assert "unwanted" in cells[4] or "reach" in cells[4]
 
 
 def test_image_progress_in_the_gym_wrapper_pays_its_stage_and_labels_the_raw_state(trained):
