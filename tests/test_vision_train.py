@@ -877,21 +877,28 @@ def test_image_progress_with_a_potential_pays_its_frames_potential_and_a_loop_no
     assert lr.sum() == pytest.approx(0.5 * goal_calls.sum(), abs=1e-4)
 
 
+def _random_tracked_episode(reward, steps: int, seed: int, action_seed: int):
+    """One episode of uniform random actions through ``reward``'s image stage tracker (rendered)."""
+    from clipmotion.envs.episode import run_episode
+
+    env = reward.observe(make_env(TASK, render=reward.render_config, episode_steps=steps, seed=seed))
+    rng = np.random.default_rng(action_seed)
+    try:
+        act = lambda _o, _t: rng.uniform(-1, 1, 4).astype(np.float32)  # noqa: E731
+        return run_episode(env, act, seed=seed, render_fn=env.render)
+    finally:
+        env.close()
+
+
 def test_image_progress_advance_next_moves_one_stage_at_a_time_on_rendered_frames(trained):
     """``advance="next"``: a label further ahead than the next stage leaves the stage where it is."""
-    from clipmotion.envs.episode import run_episode
 
     path, clf, _ = trained
     with pytest.raises(ValueError, match="'advance' must be one of any, next"):
         _image_progress(path, advance="max")
     reward = _image_progress(path, advance="next")
     assert [reward.next_stage(1, label) for label in (0, 1, 2, 3, 4)] == [1, 1, 2, 1, 1]
-    env = reward.observe(make_env(TASK, render=reward.render_config, episode_steps=60, seed=1))
-    rng = np.random.default_rng(0)
-    try:
-        steps = run_episode(env, lambda _o, _t: rng.uniform(-1, 1, 4).astype(np.float32), seed=1, render_fn=env.render)
-    finally:
-        env.close()
+    steps = _random_tracked_episode(reward, steps=60, seed=1, action_seed=0)
     frames = np.stack(steps.frames)
     labels = clf.similarities(frames[:-1], frames[1:]).argmax(1)
     expected = [0]
@@ -905,16 +912,10 @@ def test_image_progress_advance_next_moves_one_stage_at_a_time_on_rendered_frame
 def test_image_progress_reuses_the_stage_trackers_scores_for_its_episode_batch(trained, monkeypatch):
     """The sampler's batch right after an episode is scored by the stage tracker already: the reward
     reuses those similarities (no second pass of the model) and pays what a fresh scoring pays."""
-    from clipmotion.envs.episode import run_episode
 
     path, _, _ = trained
     reward, fresh = _image_progress(path), _image_progress(path)
-    env = reward.observe(make_env(TASK, render=reward.render_config, episode_steps=40, seed=2))
-    rng = np.random.default_rng(1)
-    try:
-        steps = run_episode(env, lambda _o, _t: rng.uniform(-1, 1, 4).astype(np.float32), seed=2, render_fn=env.render)
-    finally:
-        env.close()
+    steps = _random_tracked_episode(reward, steps=40, seed=2, action_seed=1)
     frames, obs = np.stack(steps.frames), steps.observations
     batch = Transitions(obs[:-1], obs[1:], frames=frames[:-1], next_frames=frames[1:])
     expected = fresh.rewards(batch)

@@ -203,11 +203,8 @@ class ImageProgressReward(MotionImageReward):
 
     def psi(self, frames: np.ndarray, stage: np.ndarray) -> np.ndarray:
         """``(B,)`` ψ̂ of each frame at its stage (the ``potential`` model's output of that stage)."""
-        if self.potential is None:
-            raise ValueError(f"{self.name}: no potential model (option potential=CKPT)")
-        with _torch_threads(self.threads):
-            values = self.potential.predict(np.asarray(frames), batch_size=self.batch_size)
-        return values[np.arange(len(values)), np.asarray(stage, dtype=np.int64)].astype(np.float64)
+        values = self._psi_values(frames)
+        return values[np.arange(len(values)), np.asarray(stage, dtype=np.int64)]
 
     def psi_pairs(
         self, frames: np.ndarray, next_frames: np.ndarray, stage: np.ndarray, next_stage: np.ndarray
@@ -216,16 +213,18 @@ class ImageProgressReward(MotionImageReward):
         consecutive steps of one episode (each ``o`` the ``o'`` before it, as the sampler's episode
         batches are), every frame is scored once, not twice."""
         if len(frames) > 1 and np.array_equal(frames[1:], next_frames[:-1]):
-            every = np.concatenate([frames, next_frames[-1:]])
-            if self.potential is None:
-                raise ValueError(f"{self.name}: no potential model (option potential=CKPT)")
-            with _torch_threads(self.threads):
-                values = self.potential.predict(every, batch_size=self.batch_size).astype(np.float64)
+            values = self._psi_values(np.concatenate([frames, next_frames[-1:]]))
             rows = np.arange(len(frames))
-            return values[rows, np.asarray(stage, dtype=np.int64)], values[
-                rows + 1, np.asarray(next_stage, dtype=np.int64)
-            ]
+            before = values[rows, np.asarray(stage, dtype=np.int64)]
+            return before, values[rows + 1, np.asarray(next_stage, dtype=np.int64)]
         return self.psi(frames, stage), self.psi(next_frames, next_stage)
+
+    def _psi_values(self, frames: np.ndarray) -> np.ndarray:
+        """``(B, n + 1)`` the potential model's outputs (every stage) for each frame."""
+        if self.potential is None:
+            raise ValueError(f"{self.name}: no potential model (option potential=CKPT)")
+        with _torch_threads(self.threads):
+            return self.potential.predict(np.asarray(frames), batch_size=self.batch_size).astype(np.float64)
 
     def describe(self) -> str:
         text = super().describe()
