@@ -715,7 +715,7 @@ def test_image_progress_options_and_what_it_refuses(trained, tmp_path):
 
 def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(trained, tmp_path):
     """A tiny run: the agent observes the image stage in training and in evaluation, the buffer keeps
-    it, `evaluate` re-runs a checkpoint with the model's stage, and an agent policy refuses it."""
+    it, `evaluate` re-runs a checkpoint with the model's stage, and so does the run as an agent policy."""
     from clipmotion.agents import DDPGConfig
     from clipmotion.experiments.agent_policy import AgentPolicy
     from clipmotion.experiments.trainer import TrainConfig, Trainer, evaluate_checkpoint
@@ -743,8 +743,51 @@ def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(train
     again = evaluate_checkpoint(tmp_path / "run")
     assert again["samples"] == 200 and again["success_rate"] == rows[-1]["success_rate"]
     assert again["env_return"] == pytest.approx(rows[-1]["env_return"])
-    with pytest.raises(ValueError, match="cannot score from states"):
-        AgentPolicy(tmp_path / "run", TASK)
+    # as a policy (label --policy, collect agent:RUN_DIR) it acts on its image model's stage, as in evaluation
+    from clipmotion.agents import DDPGAgent
+    from clipmotion.data.labelling import VARIATIONS_SEED, label_episodes
+    from clipmotion.envs.episode import run_episode
+    from clipmotion.experiments.run_dir import load_checkpoint
+
+    (run,) = label_episodes(TASK, f"agent:{tmp_path / 'run'}", episodes=1, seed=4, episode_steps=30)
+    assert run.episode.observations.shape == (31, TASK.obs_dim)  # the raw states, labelled by the state labeller
+    reward = _image_progress(path)
+    agent_state, _ = load_checkpoint(tmp_path / "run" / "checkpoints" / "ckpt-000000200")
+    agent = DDPGAgent(TASK.obs_dim + TASK.n + 1, 4, cfg.agent, seed=cfg.seed)
+    agent.load_state_dict(agent_state)
+    env = reward.observe(make_env(TASK, episode_steps=30, render=reward.render_config, seed=VARIATIONS_SEED))
+    try:
+        steps = run_episode(env, lambda o, _t: agent.act(o, 200, eval_mode=True), seed=4)
+    finally:
+        env.close()
+    raw, stage = reward.split(steps.observations)
+    assert stage.max() > 0, "the test episode should advance the image stage"
+    np.testing.assert_allclose(run.episode.observations, raw, atol=1e-6)  # the same actions, step by step
+    # and in a dataset (collect's agent:RUN_DIR), whose frames must be the model's
+    from clipmotion.data.collect import CollectConfig, ShardCollector
+
+    r = reward.render_config
+    mix = f"agent:{tmp_path / 'run'}=1"
+    collector = ShardCollector(CollectConfig(task=TASK.name, samples=20, episode_steps=20, image_size=r.size,
+                                             camera=r.camera, policy_mix=mix))  # fmt: skip
+    try:
+        record = collector.episode(0)
+    finally:
+        collector.close()
+    assert record.observations.shape == (21, TASK.obs_dim) and record.frames.shape == (21, r.size, r.size, 3)
+    collector = ShardCollector(CollectConfig(task=TASK.name, samples=20, episode_steps=20, image_size=r.size + 8,
+                                             camera=r.camera, policy_mix=mix))  # fmt: skip
+    try:
+        with pytest.raises(ValueError, match=f"tracks from {r.size} px frames"):
+            collector.episode(0)
+    finally:
+        collector.close()
+    policy = AgentPolicy(tmp_path / "run", TASK)
+    assert policy.render_config == reward.render_config
+    with pytest.raises(RuntimeError, match=r"act in the env that policy.observe\(env\) returns"):
+        policy.act(np.zeros(TASK.obs_dim))
+    with pytest.raises(ValueError, match="this env renders None"):
+        policy.observe(make_env(TASK, episode_steps=30))
     # what results/image-100k/stage-fractions.py writes for such a run (2 short episodes here)
     import importlib.util
     from pathlib import Path

@@ -1,7 +1,8 @@
 """What each final motion-image-progress agent does, and how well its image stage follows the state's.
 
-`clipmotion label --policy RUN_DIR` (results/motion-fractions.sh) cannot run these agents: they
-observe the stage their image model tracks, which needs the frames. This script runs each run's
+`clipmotion label --policy RUN_DIR` runs these agents too (since 2026-12-18: the policy renders its model's
+frames and scores them for the stage it observes), but it labels 100-step episodes and does not compare
+the image stage with the state's. This script runs each run's
 final checkpoint for 5 episodes × 500 steps (the evaluation horizon, seeds 0–4) with the
 evaluator's env (rendered, the stage from the image model, `ImageStageObservation`), and labels
 the raw states with the state labeller. Per run, one table row: success, the steps per motion

@@ -54,6 +54,7 @@ from clipmotion.data.policies import (
     PolicyMix,
     load_policy,
     make_policy,
+    policy_env,
     policy_loaders,
 )
 from clipmotion.data.rollout import rollout
@@ -180,7 +181,7 @@ class ShardCollector:
         name = self.mix.policy_for(index)
         policy = self._policy(name, derived_rng(self.config.seed, index, 1))
         self.env.sim.seed(seed)  # Metaworld picks the reset's variation with this generator
-        ep = rollout(self.env, policy, seed=None, render=True)
+        ep = rollout(policy_env(policy, self.env), policy, seed=None, render=True)  # raw states either way
         assert ep.frames is not None
         labels = self.labeller.labels(ep.obs, ep.next_obs)
         return EpisodeRecord(

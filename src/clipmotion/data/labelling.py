@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clipmotion.data.policies import POLICIES, make_policy
+from clipmotion.data.policies import POLICIES, make_policy, policy_env, policy_render
 from clipmotion.data.rollout import Episode, rollout
 from clipmotion.envs import PAPER_EPISODE_STEPS, make_env
 from clipmotion.rewards import MotionLabeller, episode_rewards, make_reward
@@ -58,9 +58,10 @@ def label_episodes(
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    env = make_env(task, episode_steps=episode_steps, seed=VARIATIONS_SEED)
     # a trained agent acts deterministically and is costly to load: built once
     shared = None if policy in POLICIES else make_policy(policy, task, np.random.default_rng(seed))
+    env = make_env(task, episode_steps=episode_steps, render=policy_render(shared), seed=VARIATIONS_SEED)
+    acting = env if shared is None else policy_env(shared, env)  # an image-stage agent scores its frames
     labeller = MotionLabeller(task)
     model = make_reward(reward, task)
     if model.needs_frames:
@@ -69,7 +70,7 @@ def label_episodes(
     try:
         for i in range(episodes):
             actor = shared or make_policy(policy, task, np.random.default_rng(seed + i))
-            ep = rollout(env, actor, seed=seed + i)
+            ep = rollout(acting, actor, seed=seed + i)
             labels = labeller.labels(ep.obs, ep.next_obs)
             out.append(LabelledEpisode(ep, labels, episode_rewards(model, ep.observations, ep.env_rewards)))
     finally:

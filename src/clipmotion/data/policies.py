@@ -17,16 +17,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
+import gymnasium as gym
 import numpy as np
 
-from clipmotion.envs import ACTION_DIM
+from clipmotion.envs import ACTION_DIM, RenderConfig
 from clipmotion.tasks import TaskSpec
 
 
 class Policy(Protocol):
     """Acts on raw states. A policy with memory of the episode (an agent that observes the
     task's stage) also defines ``reset()``, which episode loops call before each episode
-    (:func:`start_episode`)."""
+    (:func:`start_episode`). A policy that reads more than the state (an agent that observes
+    the stage an image model tracks from the frames) also defines ``render_config``, the
+    frames the env must render, and ``observe(env)``, the env it acts in, whose observations
+    are still the raw states (:func:`policy_env`)."""
 
     name: str
 
@@ -40,6 +44,18 @@ def start_episode(policy: Policy) -> None:
     reset = getattr(policy, "reset", None)
     if reset is not None:
         reset()
+
+
+def policy_render(policy: Policy | None) -> RenderConfig | None:
+    """The frames ``policy`` needs the env to render (None for a policy that reads states only)."""
+    return getattr(policy, "render_config", None)
+
+
+def policy_env(policy: Policy, env: gym.Env) -> gym.Env:
+    """The env ``policy`` acts in: ``policy.observe(env)`` where it defines one, else ``env``;
+    either way its observations are the raw states."""
+    observe = getattr(policy, "observe", None)
+    return env if observe is None else observe(env)
 
 
 class ExpertPolicy:

@@ -31,7 +31,7 @@ from clipmotion.agents import Batch, DDPGAgent, DDPGConfig
 from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, PAPER_EPISODE_STEPS, RenderConfig
 from clipmotion.experiments.evaluation import Evaluator
 from clipmotion.experiments.replay import ReplayBuffer
-from clipmotion.experiments.rewards import VISION_REWARDS, build_reward, observes_stage
+from clipmotion.experiments.rewards import build_reward, observes_stage
 from clipmotion.experiments.run_dir import (
     REPLAY,
     REWARD_STATE,
@@ -583,9 +583,8 @@ def evaluate_checkpoint(
     extra = observes_stage(cfg.reward, task, cfg.reward_options)
     agent = DDPGAgent(task.obs_dim + extra, ACTION_DIM, cfg.agent, seed=cfg.seed)
     agent.load_state_dict(agent_state)
-    stage_model = None
-    if extra and cfg.reward in VISION_REWARDS:  # the stage comes from the image model: load it
-        stage_model = _image_stage_model(build_reward(cfg.reward, task, cfg.reward_options))
+    # the stage an agent observes comes from the states or, for an image reward, from its model: load it
+    stage_model = _image_stage_model(build_reward(cfg.reward, task, cfg.reward_options)) if extra else None
     evaluator = Evaluator(
         task, episodes or cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
         track_stage=extra > 0, stage_model=stage_model,
