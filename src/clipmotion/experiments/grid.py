@@ -3,9 +3,13 @@
 Layout of a grid folder ``OUT``::
 
     OUT/
-      grid.json                          the grid's resolved config
+      grid.json                          the resolved config of the last grid run into OUT
       runs/<task>/<reward>/seed<k>/      one run folder per trial (config.json, metrics.csv, …)
       tune/                              Ray Tune's experiment state (--backend ray only)
+
+A folder filled by several ``grid`` runs (a trial or a seed at a time, as ``results/grid-500k``
+is) keeps only the last one's ``grid.json``; each trial's own record is its run folder's
+``config.json``.
 
 The embedded backend runs the trials one after another in this process; ``--backend
 ray`` runs them as Ray Tune trials with per-trial resources, on a local Ray or, with
