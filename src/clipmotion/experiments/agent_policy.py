@@ -8,6 +8,7 @@ it is enough; ``clipmotion.experiments`` and the CLI import it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -97,7 +98,11 @@ class AgentPolicy:
                 f"{self.render_config.size} px frames of camera {self.render_config.camera!r}; "
                 f"this env renders {rendered!r}"
             )
-        return _StageFeed(self._image.observe(env), self)
+        return _StageFeed(self._image.observe(env), self._image.split, self._see_stage)
+
+    def _see_stage(self, stage: int) -> None:
+        """The image stage of the state that the next :meth:`act` is given."""
+        self._stage = stage
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self._image is not None:
@@ -116,17 +121,19 @@ class AgentPolicy:
 
 
 class _StageFeed(gym.Wrapper):
-    """Hands an :class:`AgentPolicy` the stage of an ``ImageStageObservation`` (the image model's,
-    scored on the frames) and returns the raw states, so that labels and datasets see states."""
+    """Hands the stage of an ``ImageStageObservation`` (the image model's, scored on the frames) to
+    ``see_stage`` and returns the raw states (``split`` parts them), so that labels and datasets see states."""
 
-    def __init__(self, env: gym.Env, policy: AgentPolicy) -> None:
+    def __init__(
+        self, env: gym.Env, split: Callable[[np.ndarray], tuple[np.ndarray, Any]], see_stage: Callable[[int], None]
+    ) -> None:
         super().__init__(env)
-        self.policy = policy
+        self._split, self._see_stage = split, see_stage
         self.observation_space = env.env.observation_space  # the raw states, under the stage one-hot
 
     def _raw(self, aug: np.ndarray) -> np.ndarray:
-        raw, stage = self.policy._image.split(aug)
-        self.policy._stage = int(stage)
+        raw, stage = self._split(aug)
+        self._see_stage(int(stage))
         return raw
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
