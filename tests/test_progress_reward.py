@@ -308,25 +308,29 @@ def test_options_are_validated_and_observations_must_carry_the_stage() -> None:
         model.rewards(Transitions(raw, raw))
 
 
-def test_training_stores_the_stage_and_evaluate_resume_and_relabel_agree(tmp_path) -> None:
+@pytest.mark.parametrize(("task_name", "options"), [("drawer-open-v3", {}), ("pick-place-v3", {"regrasp": True})])
+def test_training_stores_the_stage_and_evaluate_resume_and_relabel_agree(
+    tmp_path, task_name: str, options: dict
+) -> None:
     from clipmotion.agents import DDPGConfig
     from clipmotion.experiments.trainer import TrainConfig, Trainer, evaluate_checkpoint
 
     cfg = TrainConfig(
-        task="drawer-open-v3", reward="motion-progress", steps=300, episode_steps=50, updates_per_episode=4,
-        warmup_samples=100, batch_size=32, eval_every=150, eval_episodes=1, eval_horizon=60, eval_early_steps=30,
+        task=task_name, reward="motion-progress", reward_options=options, steps=300, episode_steps=50,
+        updates_per_episode=4, warmup_samples=100, batch_size=32, eval_every=150, eval_episodes=1, eval_horizon=60,
+        eval_early_steps=30,
         agent=DDPGConfig(hidden_dim=32, feature_dim=16, std_decay_samples=300, n_step=3),
     )  # fmt: skip
     trainer = Trainer.create(cfg, tmp_path / "run")
     rows = trainer.train()
     trainer.close()
-    task = load_task("drawer-open-v3")
+    task = load_task(task_name)
     buf = trainer.buffer
     assert buf.obs_dim == task.obs_dim + task.n + 1
     stages = np.argmax(buf.obs[: len(buf), task.obs_dim :], 1)
     assert stages[0] == 0 and (buf.obs[: len(buf), task.obs_dim :].sum(1) == 1).all()
     stored = buf.reward[: len(buf)].copy()
-    buf.relabel(make_reward("motion-progress", task))  # the column is a function of the stored transitions
+    buf.relabel(make_reward("motion-progress", task, **options))  # the column is a function of the stored transitions
     np.testing.assert_array_equal(buf.reward[: len(buf)], stored)
     again = evaluate_checkpoint(tmp_path / "run")
     assert again["success_rate"] == rows[-1]["success_rate"] and again["motion_return"] == rows[-1]["motion_return"]
@@ -340,7 +344,9 @@ def test_training_stores_the_stage_and_evaluate_resume_and_relabel_agree(tmp_pat
 
     policy = make_policy(f"agent:{tmp_path / 'run'}", task, np.random.default_rng(0))
     raw_env = make_env(task, episode_steps=40, seed=5)
-    staged_env = StageObservation(make_env(task, episode_steps=40, seed=5))
+    tracker = make_reward("motion-progress", task, **options).tracker  # the stage the agent saw in training
+    assert tracker.regrasp == bool(options)
+    staged_env = StageObservation(make_env(task, episode_steps=40, seed=5), tracker=tracker)
     for seed in (5, 6):  # two episodes: the stage must start from 0 again in the second
         ep = rollout(raw_env, policy, seed=seed)
         obs, _ = staged_env.reset(seed=seed)
@@ -384,3 +390,120 @@ def test_gymnasium_id_with_the_variant_observes_the_stage_and_passes_sb3s_checke
     assert obs.shape == env.observation_space.shape == (task.obs_dim + task.n + 1,) and info["stage"] == 0
     check_env(env, warn=False)  # the wrapped env, stage one-hot included
     env.close()
+
+
+def drop_and_lift(expert: ExpertPolicy, drop_at: int = 40, lift_for: int = 15):
+    """pick-place: the expert until ``drop_at``, then the gripper opens and rises 20 cm for
+    ``lift_for`` steps (the puck falls), then the expert again."""
+
+    def act(obs: np.ndarray, t: int) -> np.ndarray:
+        if drop_at <= t < drop_at + lift_for:
+            return _toward(obs[:3], obs[:3] + np.array([0.0, 0.0, 0.2]))  # open (-1), up
+        return expert.act(obs)
+
+    return act
+
+
+def test_regrasp_sets_the_stage_back_where_the_puck_is_let_go_short_of_the_goal() -> None:
+    task = load_task("pick-place-v3")
+    plain, regrasp = ProgressReward(task), ProgressReward(task, regrasp=option_value("true"))
+    tracker = regrasp.tracker
+    assert tracker.regrasp and not plain.tracker.regrasp
+    # one transition at a time: at the puck, or 0.5 m above it, from each stage
+    at, away = pick_place_gripper_states(task, [0.5, 0.5, 0.5, 0.5])[:2]
+    for stage in range(task.n + 1):
+        assert tracker.advance(stage, 0, at) == stage
+        # grasp done (2), move done (3): let go short of the goal -> the grasp is next again (1)
+        assert tracker.advance(stage, 0, away) == (1 if stage in (2, 3) else stage)
+        assert plain.tracker.advance(stage, 0, away) == stage  # the running maximum
+    np.testing.assert_array_equal(tracker.advance(np.array([3, 3, 4]), np.array([0, 4, 0]), np.stack([away] * 3)),
+                                  [1, 4, 4])  # fmt: skip
+    # tasks without a grasp keep the running maximum
+    assert not ProgressReward(load_task("drawer-open-v3"), regrasp=True).tracker.regrasp
+
+    # a scripted drop: the wrapper's stage (the reward's tracker) falls back to 1 once the gripper
+    # has risen 5 cm off the puck, and the labels' running maximum stays at 3
+    expert = ExpertPolicy(task)
+    env = MotionReward(make_env(task, episode_steps=120, seed=0), reward=regrasp)
+    obs, info = env.reset(seed=0)
+    states, stages, rewards, labels, policy, done, t = [obs], [0], [], [], drop_and_lift(expert), False, 0
+    while not done:
+        obs, r, terminated, truncated, info = env.step(policy(obs[: task.obs_dim], t))
+        states.append(obs), stages.append(info["stage"]), rewards.append(r), labels.append(info["motion"])
+        done, t = terminated or truncated, t + 1
+    env.close()
+    states, raw = np.asarray(states), np.asarray(states)[:, : task.obs_dim]
+    assert max(stages[:40]) == 3 and stages[70] == 1  # moved the puck, let it go, back to "grasp next"
+    np.testing.assert_array_equal(stages, tracker.stages(labels, raw))  # the batch tracker agrees
+    assert plain.tracker.stages(labels)[70] == 3
+    np.testing.assert_allclose(rewards, regrasp.rewards(Transitions(states[:-1], states[1:])), rtol=1e-5, atol=1e-6)
+    ours = np.asarray(rewards)
+    kept = plain.tracker.augment(raw, plain.tracker.stages(labels))
+    theirs = plain.rewards(Transitions(kept[:-1], kept[1:]))
+    assert ours[40:60].sum() < -1.5 < theirs[40:60].sum()  # letting go costs the two stages it undoes
+    # ... and going back down to the puck pays again; without regrasp it is worth nothing
+    assert ours[55:80].sum() > 0.05 and abs(theirs[55:80].sum()) < 0.1 and ours[55:80].sum() > theirs[55:80].sum()
+    with pytest.raises(ValueError, match="needs the episode's 121 states"):
+        tracker.stages(labels)
+
+    # the expert never lets go before the goal: the same stages and rewards with or without
+    states = episode(task.name, lambda o, _t: expert.act(o), steps=120)
+    raw = states[:, : task.obs_dim]
+    labels = plain.labeller.labels(raw[:-1], raw[1:])
+    np.testing.assert_array_equal(tracker.stages(labels, raw), plain.tracker.stages(labels))
+    assert tracker.stages(labels, raw)[-1] == task.n
+
+
+@pytest.mark.parametrize("task_name", ["pick-place-v3", "push-back-v3"])
+def test_a_loop_through_regrasp_stages_sums_to_its_goal_rewards(task_name: str) -> None:
+    task = load_task(task_name)
+    rng = np.random.default_rng(11)
+    model = ProgressReward(task, regrasp=True)
+    tracker = model.tracker
+    for _ in range(50):
+        length = int(rng.integers(2, 12))
+        raw = random_scene_states(task_name, rng, length)
+        labels = rng.integers(0, task.n + 1, length - 1)
+        stage0 = int(rng.integers(0, task.n + 1))
+        stages = [stage0]
+        for t, label in enumerate(labels):  # the tracker's own stages, from any start
+            stages.append(tracker.advance(stages[-1], label, raw[t + 1]))
+        stages.append(stage0)  # back to the first state and stage
+        states = tracker.augment(np.concatenate([raw, raw[:1]]), np.asarray(stages))
+        goal = task.goal.holds(task.scene(states[1:, : task.obs_dim]))
+        shaping = model.rewards(Transitions(states[:-1], states[1:])).astype(np.float64) - model.goal_reward * goal
+        assert abs(shaping.sum()) < 1e-5
+
+
+def test_regrasp_is_refused_with_counterfactual_stages(tmp_path) -> None:
+    from clipmotion.experiments.trainer import TrainConfig, Trainer
+
+    cfg = TrainConfig(task="pick-place-v3", reward="motion-progress", reward_options={"regrasp": True},
+                      steps=100, counterfactual_stages=True)  # fmt: skip
+    with pytest.raises(ValueError, match="regrasp stage tracker"):
+        Trainer.create(cfg, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+    with pytest.raises(ValueError, match="'regrasp' must be true or false"):
+        ProgressReward(load_task("pick-place-v3"), regrasp="yes")
+
+
+def test_every_env_the_agent_sees_shows_the_stage_of_its_rewards_tracker(tmp_path) -> None:
+    from clipmotion.envs.wrappers import observe_stage
+    from clipmotion.experiments.evaluation import Evaluator
+    from clipmotion.experiments.sampling import Worker, WorkerSpec
+
+    task = load_task("pick-place-v3")
+    model = make_reward("motion-progress", task, regrasp=True)
+    assert observe_stage(make_env(task, seed=0), model).tracker is model.tracker
+    assert observe_stage(make_env(task, seed=0), make_reward("motion-state", task)).observation_space.shape == (39,)
+    assert MotionReward(make_env(task, seed=0), reward=model)._tracker is model.tracker
+    evaluator = Evaluator(task, episodes=1, stage_model=model)
+    assert evaluator.env.tracker is model.tracker
+    evaluator.close()
+    spec = WorkerSpec(task=task.name, episode_steps=10, seed=0, agent={}, reward="motion-progress",
+                      reward_options={"regrasp": True}, track_stage=True)  # fmt: skip
+    worker = Worker(spec, 0)
+    assert worker.env.tracker.regrasp and worker.reward_model is None  # a state reward scores in the trainer
+    worker.close()
+    with pytest.raises(ValueError, match="the stage tracker is drawer-open-v3's, the env is pick-place-v3"):
+        StageObservation(make_env(task, seed=0), tracker=StageTracker(load_task("drawer-open-v3")))

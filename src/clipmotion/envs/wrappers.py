@@ -26,6 +26,7 @@ from clipmotion.rewards import (
     StateMotionReward,
     Transitions,
     stage_dim,
+    stage_tracker,
     tracks_stage_from_frames,
 )
 from clipmotion.tasks import TaskSpec
@@ -48,13 +49,17 @@ class StageObservation(gym.Wrapper):
     >>> obs, info = env.reset(seed=0)          # (39 + n + 1,), stage 0   # doctest: +SKIP
     """
 
-    def __init__(self, env: gym.Env, task: TaskSpec | None = None) -> None:
+    def __init__(self, env: gym.Env, task: TaskSpec | None = None, tracker: StageTracker | None = None) -> None:
+        """``tracker``: the reward model's (its options may change how the stage moves,
+        ``motion-progress``'s ``regrasp``); the plain running maximum of the labels by default."""
         super().__init__(env)
-        task = task or getattr(env, "task", None)
+        task = task or getattr(env, "task", None) or getattr(tracker, "task", None)
         if task is None:
             raise ValueError("StageObservation needs a task: wrap an env from make_env or pass task=")
+        if tracker is not None and tracker.task.name != task.name:
+            raise ValueError(f"StageObservation: the stage tracker is {tracker.task.name}'s, the env is {task.name}")
         self.task: TaskSpec = task
-        self.tracker = StageTracker(task)
+        self.tracker = tracker or StageTracker(task)
         self.observation_space = with_stage_space(env.observation_space, self.tracker.dim)
         self._obs: np.ndarray | None = None
 
@@ -77,9 +82,14 @@ class StageObservation(gym.Wrapper):
         return self._obs.copy(), reward, terminated, truncated, {**info, "stage": self.stage}
 
 
-def observe_stage(env: gym.Env, track: bool) -> gym.Env:
-    """``env`` with :class:`StageObservation` when ``track`` (the reward model tracks a stage)."""
-    return StageObservation(env) if track else env
+def observe_stage(env: gym.Env, model: Any) -> gym.Env:
+    """``env`` as the agent of reward ``model`` observes it: with the stage an image reward tracks
+    itself (``motion-image-progress``: its ``observe``), else with the stage of the model's state
+    tracker (``motion-progress``: :class:`StageObservation`), else as it is (``model`` None too)."""
+    if tracks_stage_from_frames(model):
+        return model.observe(env)  # type: ignore[no-any-return]
+    tracker = stage_tracker(model)
+    return StageObservation(env, tracker=tracker) if tracker is not None else env
 
 
 class MotionReward(gym.Wrapper):
@@ -109,7 +119,7 @@ class MotionReward(gym.Wrapper):
         self._needs_frames = bool(self.reward_model.needs_frames)
         self._tracker: StageTracker | None = None
         if stage_dim(self.reward_model) and not self._image_stage:
-            self._tracker = StageTracker(task)
+            self._tracker = stage_tracker(self.reward_model)
             self.observation_space = with_stage_space(env.observation_space, self._tracker.dim)
         self._stage = 0
         self._last_obs: np.ndarray | None = None
@@ -140,7 +150,7 @@ class MotionReward(gym.Wrapper):
         label = self.labeller.label_scenes(self._last_scene, scene)
         self._last_scene = scene
         if self._tracker is not None:
-            self._stage = max(self._stage, label)
+            self._stage = self._tracker.advance(self._stage, label, self._raw(obs))
             obs = self._tracker.augment(obs, self._stage)
         if self._state_reward:
             reward = label / self.task.n

@@ -20,7 +20,7 @@ from clipmotion.data.policies import AGENT_PREFIX, register_policy_loader
 from clipmotion.envs import ACTION_DIM, RenderConfig
 from clipmotion.experiments.rewards import build_reward, observes_stage
 from clipmotion.experiments.run_dir import RunDir, load_checkpoint
-from clipmotion.rewards import StageTracker, tracks_stage_from_frames
+from clipmotion.rewards import StageTracker, stage_tracker, tracks_stage_from_frames
 from clipmotion.tasks import TaskSpec, load_task
 
 
@@ -67,7 +67,7 @@ class AgentPolicy:
             if tracks_stage_from_frames(model):
                 self._image, self.render_config = model, model.render_config
             else:
-                self._tracker = StageTracker(task)
+                self._tracker = stage_tracker(model)
         self._obs: np.ndarray | None = None  # the last (augmented) observation of this episode
         self._stage: int | None = None  # the image stage of the state the next act() sees
         self._agent = DDPGAgent(task.obs_dim + extra, ACTION_DIM, config.agent, seed=config.seed, actor_only=True)

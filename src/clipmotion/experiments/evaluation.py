@@ -16,7 +16,7 @@ from clipmotion.envs import METAWORLD_HORIZON, make_env
 from clipmotion.envs.contacts import use_fast_contacts
 from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
-from clipmotion.rewards import Transitions, make_reward
+from clipmotion.rewards import Transitions, make_reward, tracks_stage_from_frames
 from clipmotion.tasks import TaskSpec
 
 
@@ -48,18 +48,17 @@ class Evaluator:
         horizon: int = METAWORLD_HORIZON,
         early_steps: int = 100,
         seed: int = 0,
-        track_stage: bool = False,
         stage_model: Any = None,
     ) -> None:
-        """``track_stage``: the agent observes the task's stage (a ``motion-progress`` agent).
-        ``stage_model``: an image reward that tracks the stage itself (``motion-image-progress``):
-        the evaluation env renders its frames and the stage is the model's, as in training."""
+        """``stage_model``: the reward model whose stage the agent observes, as in training:
+        ``motion-progress`` (its state tracker, with its options) or an image reward that tracks
+        the stage itself (``motion-image-progress``: the evaluation env renders its frames)."""
         if episodes < 1:
             raise ValueError(f"evaluation needs at least 1 episode, got {episodes}")
         self.task, self.episodes, self.horizon, self.early_steps, self.seed = task, episodes, horizon, early_steps, seed
-        render = None if stage_model is None else stage_model.render_config
+        render = stage_model.render_config if tracks_stage_from_frames(stage_model) else None
         env = use_fast_contacts(make_env(task, episode_steps=horizon, render=render, seed=seed))
-        self.env = stage_model.observe(env) if stage_model is not None else observe_stage(env, track_stage)
+        self.env = observe_stage(env, stage_model)
         self.motion_reward = make_reward("motion-state", task)
 
     def run(self, agent: DDPGAgent, step: int) -> EvalResult:

@@ -23,7 +23,7 @@ from clipmotion.envs.episode import run_episode
 from clipmotion.envs.wrappers import observe_stage
 from clipmotion.experiments.rewards import build_reward
 from clipmotion.ray_cluster import init_ray
-from clipmotion.rewards import Transitions, tracks_stage_from_frames
+from clipmotion.rewards import Transitions
 from clipmotion.seeds import derived_seed
 
 BACKENDS = ("inprocess", "ray")
@@ -72,15 +72,6 @@ class EpisodeData:
         return len(self.action)
 
 
-def observe_stage_of(reward_model: Any, env: Any, track: bool) -> Any:
-    """``env`` as the agent of ``reward_model`` observes it: with the stage an image reward tracks
-    itself (``motion-image-progress``: its ``observe``), else with the state labeller's stage when
-    ``track`` (``motion-progress``), else as it is."""
-    if tracks_stage_from_frames(reward_model):
-        return reward_model.observe(env)
-    return observe_stage(env, track)
-
-
 class Worker:
     """One env and an actor-only agent; collects one episode per :meth:`collect` call."""
 
@@ -93,10 +84,12 @@ class Worker:
             spec.task, episode_steps=spec.episode_steps, render=spec.render, seed=derived_seed(spec.seed, worker_id, 1)
         )
         env = use_fast_contacts(env)  # the same steps, faster
-        self.reward_model = None
-        if spec.render is not None:
-            self.reward_model = build_reward(spec.reward, env.task, spec.reward_options)
-        self.env = observe_stage_of(self.reward_model, env, spec.track_stage)
+        self.reward_model = None  # an image reward: it scores the episode's frames here
+        stage_model = None  # the reward whose stage the agent observes (motion-progress: its tracker)
+        if spec.render is not None or spec.track_stage:
+            stage_model = build_reward(spec.reward, env.task, spec.reward_options)
+            self.reward_model = stage_model if spec.render is not None else None
+        self.env = observe_stage(env, stage_model if spec.track_stage else None)
         obs_dim = self.env.observation_space.shape[0]
         action_dim = self.env.action_space.shape[0]
         self.policy = DDPGAgent(

@@ -41,7 +41,13 @@ from clipmotion.experiments.run_dir import (
     read_checkpoint_file,
 )
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
-from clipmotion.rewards import RewardModel, counterfactual_lanes, option_value, stage_dim, tracks_stage_from_frames
+from clipmotion.rewards import (
+    RewardModel,
+    counterfactual_lanes,
+    option_value,
+    stage_dim,
+    stage_tracker,
+)
 from clipmotion.seeds import eval_seed, replay_rng
 from clipmotion.tasks import TaskSpec, load_task
 
@@ -287,11 +293,6 @@ def _check_reward_state(config: TrainConfig, loaded: LoadedCheckpoint | None) ->
     )
 
 
-def _image_stage_model(model: Any) -> Any:
-    """``model`` if it is an image reward that tracks the stage from frames (it has ``observe``), else None."""
-    return model if tracks_stage_from_frames(model) else None
-
-
 def _lanes(config: TrainConfig, model: RewardModel, task: TaskSpec) -> int:
     """Copies of each episode the replay buffer stores: 1, or ``n + 1`` with counterfactual stages."""
     if not config.counterfactual_stages:
@@ -300,6 +301,11 @@ def _lanes(config: TrainConfig, model: RewardModel, task: TaskSpec) -> int:
         raise ValueError(
             f"counterfactual_stages needs a reward that tracks the task's stage from states (motion-progress), "
             f"not {config.reward!r}"
+        )
+    if getattr(stage_tracker(model), "regrasp", False):
+        raise ValueError(
+            "counterfactual_stages reads every stage k as max(j, k), which a regrasp stage tracker does not "
+            "follow (its stage falls back): use one of the two"
         )
     return task.n + 1
 
@@ -342,7 +348,7 @@ class Trainer:
         self.last_train_return: float | None = None  # no training episode yet
         self.evaluator = Evaluator(
             self.task, cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
-            track_stage=spec.track_stage, stage_model=_image_stage_model(self.reward_model),
+            stage_model=self.reward_model if spec.track_stage else None,
         )  # fmt: skip
         loaded = None
         if checkpoint is not None:  # read and checked before any worker starts
@@ -583,11 +589,12 @@ def evaluate_checkpoint(
     extra = observes_stage(cfg.reward, task, cfg.reward_options)
     agent = DDPGAgent(task.obs_dim + extra, ACTION_DIM, cfg.agent, seed=cfg.seed)
     agent.load_state_dict(agent_state)
-    # the stage an agent observes comes from the states or, for an image reward, from its model: load it
-    stage_model = _image_stage_model(build_reward(cfg.reward, task, cfg.reward_options)) if extra else None
+    # the stage an agent observes comes from its reward model's tracker (states) or, for an image reward,
+    # from the model itself: load it
+    stage_model = build_reward(cfg.reward, task, cfg.reward_options) if extra else None
     evaluator = Evaluator(
         task, episodes or cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
-        track_stage=extra > 0, stage_model=stage_model,
+        stage_model=stage_model,
     )  # fmt: skip
     try:
         result = evaluator.run(agent, state["samples"])

@@ -17,6 +17,7 @@ from clipmotion.rewards.progress import (
     counterfactual_lanes,
     episode_rewards,
     stage_dim,
+    stage_tracker,
     tracks_stage_from_frames,
 )
 
@@ -37,5 +38,6 @@ __all__ = [
     "option_value",
     "register_reward",
     "stage_dim",
+    "stage_tracker",
     "tracks_stage_from_frames",
 ]

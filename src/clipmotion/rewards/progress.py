@@ -71,7 +71,7 @@ class StageTracker:
     >>> aug = tracker.step(aug, next_obs)                     # k' = max(k, label(s, s'))
     """
 
-    def __init__(self, task: TaskSpec) -> None:
+    def __init__(self, task: TaskSpec, regrasp: bool = False) -> None:
         self.task = task
         self.labeller = MotionLabeller(task)
         self.n = task.n
@@ -79,6 +79,29 @@ class StageTracker:
         """Width of the one-hot: stages 0 (nothing reached) .. n (the goal)."""
         self.obs_dim = task.obs_dim + self.dim
         """Width of an augmented observation."""
+        grasps = [k for k, m in enumerate(task.motions) if m.kind == "grasp"]
+        self.regrasp = bool(regrasp) and bool(grasps)
+        """The stage falls back to "grasp next" when the grasped object is let go short of the goal
+        (``regrasp``; only for a task with a grasp)."""
+        self._grasp = task.motions[grasps[0]] if self.regrasp else None
+        self._held_from = grasps[0] + 1 if self.regrasp else self.n
+        """The first grasp's label ``g``: stages ``g .. n-1`` need the object in hand (``regrasp``)."""
+
+    def advance(self, stage: np.ndarray | int, label: np.ndarray | int, next_obs: np.ndarray) -> np.ndarray | int:
+        """The stage after a transition labelled ``label`` that ends in raw ``next_obs``.
+
+        ``k' = max(k, label)``; with ``regrasp``, a ``k'`` from the first grasp's label ``g`` up to
+        (not including) the goal falls back to ``g − 1`` (the grasp is next again) when the
+        gripper is further than the grasp's ``near`` threshold from the object's grip point in
+        ``s'``: the object was let go before the goal. Works on one transition or a batch.
+        """
+        k = np.maximum(stage, label)
+        if self._grasp is None:
+            return int(k) if np.ndim(k) == 0 else k
+        scene = self.task.scene(next_obs)
+        away = distance(scene.gripper, scene.grip_points[self._grasp.object]) > self._grasp.thresholds.near
+        k = np.where((k >= self._held_from) & (k < self.n) & away, self._held_from - 1, k)
+        return int(k) if np.ndim(k) == 0 else k
 
     def one_hot(self, stage: np.ndarray | int) -> np.ndarray:
         """``(B,) or () int -> (B, n+1) or (n+1,)`` float."""
@@ -105,19 +128,30 @@ class StageTracker:
 
     def step(self, aug_obs: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
         """The augmented ``s'`` after the transition from augmented ``s`` to raw ``s'``."""
-        obs, stage = self.split(aug_obs)
-        label = self.labeller.label_step(obs, next_obs)
-        return self.augment(next_obs, max(int(stage), label))
+        return self.label_and_step(aug_obs, next_obs)[1]
 
     def label_and_step(self, aug_obs: np.ndarray, next_obs: np.ndarray) -> tuple[int, np.ndarray]:
         """The transition's label and the augmented ``s'``."""
         obs, stage = self.split(aug_obs)
         label = self.labeller.label_step(obs, next_obs)
-        return label, self.augment(next_obs, max(int(stage), label))
+        return label, self.augment(next_obs, self.advance(int(stage), label, next_obs))
 
-    def stages(self, labels: np.ndarray) -> np.ndarray:
-        """``(T,)`` labels of one episode -> ``(T+1,)`` stages, 0 first (running maximum)."""
-        return np.concatenate([[0], np.maximum.accumulate(np.asarray(labels, dtype=np.int64))])
+    def stages(self, labels: np.ndarray, states: np.ndarray | None = None) -> np.ndarray:
+        """``(T,)`` labels of one episode -> ``(T+1,)`` stages, 0 first (the running maximum;
+        with ``regrasp`` it falls back where the object is let go, which needs the episode's
+        ``(T+1, D)`` raw ``states``)."""
+        labels = np.asarray(labels, dtype=np.int64)
+        if not self.regrasp:
+            return np.concatenate([[0], np.maximum.accumulate(labels)])
+        if states is None or len(states) != len(labels) + 1:
+            raise ValueError(
+                f"task {self.task.name}: a regrasp stage tracker needs the episode's {len(labels) + 1} states "
+                f"with its {len(labels)} labels, got {None if states is None else len(states)}"
+            )
+        out = np.zeros(len(labels) + 1, dtype=np.int64)
+        for t, label in enumerate(labels):
+            out[t + 1] = self.advance(out[t], label, np.asarray(states[t + 1], dtype=np.float64))
+        return out
 
 
 def _closeness(d: np.ndarray, scale: float) -> np.ndarray:
@@ -212,6 +246,20 @@ class ProgressReward:
     no reward term reaches (and a potential pays for closing once, not for staying closed).
     Off by default.
 
+    ``regrasp``: the stage is no longer only the running maximum of the labels: from the task's
+    first grasp (label ``g``) up to the goal, a step that ends with the gripper further than
+    the grasp's ``near`` threshold (0.05 m) from the grasped object's grip point sets the stage
+    back to ``g − 1``, the grasp next (:meth:`StageTracker.advance`). Why: an agent that drops
+    the puck after the move label (``results/grid-500k``'s stage traces: stage "goal next",
+    gripper 0.7 m from the puck, open) is at a stage whose ψ is the puck's closeness to the goal
+    alone, which no gripper motion changes, so nothing leads it back to the puck; back at the
+    grasp stage, ψ is the gripper's closeness to the puck again. Letting go costs the stages
+    it undoes (``w`` each) and grasping again pays them back: the reward is still
+    ``g·[goal] + Φ(s', k') − Φ(s, k)`` with ``k'`` a function of ``(k, s, s')``, so a loop of
+    (state, stage) still sums to its goal steps' pay. Tasks without a grasp keep the plain
+    tracker. Not with ``counterfactual_stages`` (a lane's ``max(j, k)`` is no longer the
+    tracker's stage). Off by default.
+
     Why ``γ = 1`` and not the agent's 0.99: with the agent's γ the shaping changes no
     advantage at all (Ng et al.), so once the critic has converged it gives a policy that
     has not yet found the goal no direction; its only help is transient. With ``γ = 1``,
@@ -236,6 +284,7 @@ class ProgressReward:
         reach_open: bool = False,
         stage_pay: float = 0.0,
         held_pay: float = 0.0,
+        regrasp: bool = False,
     ) -> None:
         for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
                                 ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9),
@@ -244,11 +293,13 @@ class ProgressReward:
                 raise ValueError(f"motion-progress option {key!r} must be a finite number >= {low}, got {value!r}")
         if discount > 1:
             raise ValueError(f"motion-progress option 'discount' must be <= 1, got {discount!r}")
-        for key, flag in (("grip_gated", grip_gated), ("grasp_closing", grasp_closing), ("reach_open", reach_open)):
+        for key, flag in (("grip_gated", grip_gated), ("grasp_closing", grasp_closing), ("reach_open", reach_open),
+                          ("regrasp", regrasp)):  # fmt: skip
             if not isinstance(flag, bool):
                 raise ValueError(f"motion-progress option {key!r} must be true or false, got {flag!r}")
         self.task = task
-        self.tracker = StageTracker(task)
+        self.tracker = StageTracker(task, regrasp=regrasp)
+        """The reward machine's stage: whoever shows the agent its stage uses this one (:func:`stage_tracker`)."""
         self.labeller = self.tracker.labeller
         self.discount, self.goal_reward = float(discount), float(goal_reward)
         self.stage_value, self.scale = float(stage_value), float(scale)
@@ -340,7 +391,7 @@ def episode_rewards(model: object, states: np.ndarray, env_rewards: np.ndarray |
     if stage_dim(model):
         tracker: StageTracker = model.tracker  # type: ignore[attr-defined]
         labels = tracker.labeller.labels(states[:-1], states[1:])
-        states = tracker.augment(states, tracker.stages(labels))
+        states = tracker.augment(states, tracker.stages(labels, states))
     batch = Transitions(states[:-1], states[1:], None if env_rewards is None else np.asarray(env_rewards))
     return np.asarray(model.rewards(batch), dtype=np.float32)  # type: ignore[attr-defined]
 
@@ -368,6 +419,15 @@ def counterfactual_lanes(model: object, obs: np.ndarray, next_obs: np.ndarray) -
         )
         for j in range(1, tracker.n + 1)
     ]
+
+
+def stage_tracker(model: object) -> StageTracker | None:
+    """The state stage tracker of a reward model that tracks a stage from states
+    (``motion-progress``, with its options), else None: the wrappers, samplers, evaluator and
+    agent policies show the agent the stage of this tracker, so they agree with the reward."""
+    if not stage_dim(model) or tracks_stage_from_frames(model):
+        return None
+    return model.tracker  # type: ignore[attr-defined, no-any-return]
 
 
 def stage_dim(model: object) -> int:
