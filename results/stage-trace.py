@@ -25,7 +25,6 @@ import clipmotion.experiments.agent_policy  # noqa: F401  (registers agent:RUN_D
 from clipmotion.data.labelling import label_episodes
 from clipmotion.experiments.trainer import TrainConfig
 from clipmotion.motions.predicates import distance
-from clipmotion.rewards import StageTracker
 from clipmotion.rewards.progress import ProgressReward
 from clipmotion.tasks import load_task
 
@@ -37,12 +36,13 @@ def trace(run: Path, episodes: int, steps: int) -> list[str]:
     task = load_task(config.task)
     # psi as the run's own reward computes it (its options, e.g. grip_gated), else plain motion-progress's
     options = config.reward_options if config.reward == ProgressReward.name else {}
-    tracker, psi_model = StageTracker(task), ProgressReward(task, **options)
+    psi_model = ProgressReward(task, **options)
+    tracker = psi_model.tracker  # its stage (with regrasp it falls back where the object is let go)
     names = ["start", *task.motion_names, "goal"]
     lines = [f"## {run}", ""]
     for i, ep in enumerate(label_episodes(task, f"agent:{run}", episodes, 0, steps, "motion-progress")):
         obs = ep.episode.observations
-        stage = tracker.stages(ep.labels)
+        stage = tracker.stages(ep.labels, obs)
         scene = task.scene(obs)
         psi = psi_model.progress(scene, stage)
         # the gripper's distance to each motion's object at every step, once per episode
