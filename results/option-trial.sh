@@ -4,7 +4,7 @@
 # transitions, evaluation every 10K samples with 10 episodes at the 500-step horizon), in
 # OUT/runs/TASK/REWARD/seedSEED. KEY=VALUE is a reward option (`--reward-option KEY=VALUE`), or an
 # agent option when KEY starts with "agent." (`agent.preact_l2=0.01` -> `--agent preact_l2=0.01`);
-# REWARD is motion-progress unless given. A trial there with its checkpoints is continued to STEPS
+# REWARD is motion-progress unless given. Several options: KEY=VALUE,KEY=VALUE. A trial there with its checkpoints is continued to STEPS
 # (an extended run equals an uninterrupted one, tests/test_train_resume.py); else it starts from
 # nothing. The finished trial's config.json + metrics.csv is committed at once, under the grid's
 # lock (trials on both cores commit).
@@ -14,10 +14,14 @@ OUT=$1; OPTION=$2; TASK=$3; SEED=$4; STEPS=$5; REWARD=${6:-motion-progress}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 RUN=$OUT/runs/$TASK/$REWARD/seed$SEED
 CM=${CLIPMOTION:-$ROOT/.venv/bin/clipmotion}
-case $OPTION in
-  agent.*) FLAG=(--agent "${OPTION#agent.}") ;;
-  *) FLAG=(--reward-option "$OPTION") ;;
-esac
+FLAG=()
+IFS=, read -ra OPTIONS <<< "$OPTION"   # several: KEY=VALUE,KEY=VALUE
+for one in "${OPTIONS[@]}"; do
+  case $one in
+    agent.*) FLAG+=(--agent "${one#agent.}") ;;
+    *) FLAG+=(--reward-option "$one") ;;
+  esac
+done
 cd "$ROOT"
 if [ -f "$RUN/checkpoints/latest" ]; then
   "$CM" train --resume "$RUN" --steps "$STEPS" --no-progress
