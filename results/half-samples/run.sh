@@ -3,7 +3,9 @@
 # seeds (results/grid-500k: hidden 128, 25 updates per 100-step episode, n-step 3, 5K warm-up of
 # random actions, std 0.5 -> 0.1 over 100K samples, the newest 100K transitions, 10 evaluation
 # episodes at the 500-step horizon) on TASK with REWARD for STEPS samples, evaluated every 1K samples
-# instead of 10K (the evaluation has its own env and seeds, so training is the same as the grid's).
+# instead of 10K. The run is not the grid's trial to the bit: the 10K evaluation agrees with the
+# grid's, later ones do not (button-press default seed 0 at 20K: 1.0 here, 0.1 in results/grid-500k),
+# so evaluating more often changes training somewhere (not found yet; see README.md).
 # The finished trial's config.json + metrics.csv is committed at once.
 # Usage: results/half-samples/run.sh TASK REWARD SEED [STEPS]
 set -eu
