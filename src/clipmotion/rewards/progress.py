@@ -98,10 +98,13 @@ class StageTracker:
         k = np.maximum(stage, label)
         if self._grasp is None:
             return int(k) if np.ndim(k) == 0 else k
-        scene = self.task.scene(next_obs)
-        away = distance(scene.gripper, scene.grip_points[self._grasp.object]) > self._grasp.thresholds.near
-        k = np.where((k >= self._held_from) & (k < self.n) & away, self._held_from - 1, k)
+        k = np.where((k >= self._held_from) & (k < self.n) & self._away(next_obs), self._held_from - 1, k)
         return int(k) if np.ndim(k) == 0 else k
+
+    def _away(self, obs: np.ndarray) -> np.ndarray:
+        """The gripper is further than the grasp's ``near`` from the grasped object (``regrasp``)."""
+        scene = self.task.scene(obs)
+        return distance(scene.gripper, scene.grip_points[self._grasp.object]) > self._grasp.thresholds.near  # type: ignore[union-attr]
 
     def one_hot(self, stage: np.ndarray | int) -> np.ndarray:
         """``(B,) or () int -> (B, n+1) or (n+1,)`` float."""
@@ -148,9 +151,11 @@ class StageTracker:
                 f"task {self.task.name}: a regrasp stage tracker needs the episode's {len(labels) + 1} states "
                 f"with its {len(labels)} labels, got {None if states is None else len(states)}"
             )
+        away = self._away(np.asarray(states[1:], dtype=np.float64))  # one batched scene, not one per step
         out = np.zeros(len(labels) + 1, dtype=np.int64)
-        for t, label in enumerate(labels):
-            out[t + 1] = self.advance(out[t], label, np.asarray(states[t + 1], dtype=np.float64))
+        for t, label in enumerate(labels):  # the fallback makes each stage depend on the last
+            k = max(int(out[t]), int(label))
+            out[t + 1] = self._held_from - 1 if self._held_from <= k < self.n and away[t] else k
         return out
 
 
