@@ -85,3 +85,22 @@ def test_an_extended_run_keeps_every_sample_like_an_uninterrupted_one(tmp_path: 
     for column in ("obs", "action", "reward", "next_obs"):
         np.testing.assert_array_equal(getattr(extended.buffer, column), getattr(whole.buffer, column))
     assert rows_without_time(extended_rows) == rows_without_time(whole_rows)
+
+
+@pytest.mark.parametrize("reward", ["motion-state", "motion-progress"])
+def test_evaluating_more_often_does_not_change_training(tmp_path: Path, reward: str) -> None:
+    # an evaluation acts in its own env with the deterministic policy: it must not draw on the
+    # exploration noise, the replay RNG or the update generator, so the rows that two runs share
+    # (and the final weights) are the same however often they evaluate
+    runs = {}
+    for every in (100, 300):
+        trainer = Trainer.create(tiny_config(steps=600, eval_every=every, reward=reward), tmp_path / f"every{every}")
+        rows = trainer.train()
+        runs[every] = ({r["samples"]: r for r in rows_without_time(rows)}, trainer.agent.actor_state())
+        trainer.close()
+    often, rare = runs[100], runs[300]
+    assert sorted(rare[0]) == [0, 300, 600] and len(often[0]) == 7
+    for samples, row in rare[0].items():
+        assert often[0][samples] == row, samples
+    for name, weight in rare[1].items():
+        assert np.array_equal(often[1][name].numpy(), weight.numpy()), name
