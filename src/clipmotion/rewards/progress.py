@@ -98,8 +98,12 @@ class StageTracker:
         k = np.maximum(stage, label)
         if self._grasp is None:
             return int(k) if np.ndim(k) == 0 else k
-        k = np.where((k >= self._held_from) & (k < self.n) & self._away(next_obs), self._held_from - 1, k)
+        k = self._fall_back(k, self._away(next_obs))
         return int(k) if np.ndim(k) == 0 else k
+
+    def _fall_back(self, k: np.ndarray | int, away: np.ndarray | bool) -> np.ndarray:
+        """``regrasp``'s rule: a stage ``g .. n-1`` with the gripper ``away`` falls back to ``g − 1``."""
+        return np.where((k >= self._held_from) & (k < self.n) & away, self._held_from - 1, k)
 
     def _away(self, obs: np.ndarray) -> np.ndarray:
         """The gripper is further than the grasp's ``near`` from the grasped object (``regrasp``)."""
@@ -154,8 +158,7 @@ class StageTracker:
         away = self._away(np.asarray(states[1:], dtype=np.float64))  # one batched scene, not one per step
         out = np.zeros(len(labels) + 1, dtype=np.int64)
         for t, label in enumerate(labels):  # the fallback makes each stage depend on the last
-            k = max(int(out[t]), int(label))
-            out[t + 1] = self._held_from - 1 if self._held_from <= k < self.n and away[t] else k
+            out[t + 1] = self._fall_back(max(int(out[t]), int(label)), away[t])
         return out
 
 
