@@ -15,7 +15,7 @@ import torch
 from clipmotion.cli import main
 from clipmotion.data.collect import CollectConfig, collect
 from clipmotion.envs import MotionReward, RenderConfig, make_env
-from clipmotion.rewards import NO_LABEL, Transitions, make_reward
+from clipmotion.rewards import NO_LABEL, MotionLabeller, Transitions, make_reward
 from clipmotion.tasks import load_task
 from clipmotion.vision import load_model, read_card
 from clipmotion.vision.checkpoint import save_model
@@ -970,3 +970,84 @@ def test_image_progress_reuses_the_stage_trackers_scores_for_its_episode_batch(t
     part = Transitions(obs[:-1][:10], obs[1:][:10], frames=frames[:-1][:10], next_frames=frames[1:][:10])
     np.testing.assert_allclose(reward.rewards(part), fresh.rewards(part), atol=1e-6)
     assert calls == [10]
+
+
+def test_train_potential_writes_the_stage_gate_where_real_motions_begin(potential, data_dir):
+    """``gate.thresholds[k]``: the 5% quantile of ψ̂_k(o') over the pairs where the state labeller first
+    calls motion k + 1 in each training episode — computed here by hand from the frames."""
+    from clipmotion.vision.potential import describe_metrics, gate_thresholds, load_potential, metrics_path, read_frames
+
+    metrics = json.loads(metrics_path(potential).read_text())
+    gate = metrics["gate"]
+    assert json.dumps(gate["thresholds"], separators=(",", ":")) in describe_metrics(metrics)
+    model, _ = load_potential(potential, TASK)
+    train = read_frames(data_dir, TASK, "train", VAL, 0)
+    pred, labeller = model.predict(train.frames), MotionLabeller(TASK)
+    firsts = [[] for _ in range(TASK.n)]
+    for e in np.unique(train.episodes):
+        rows = np.flatnonzero(train.episodes == e)
+        labels = labeller.labels(train.states[rows[:-1]], train.states[rows[1:]])
+        for k in range(TASK.n):
+            if (labels == k + 1).any():
+                firsts[k].append(pred[rows[np.argmax(labels == k + 1) + 1], k])
+    assert gate["quantile"] == 0.05 and gate["counts"] == [len(v) for v in firsts]
+    assert sum(gate["counts"]) > 0, "the collected episodes should show some motions"
+    expected = [np.quantile(v, 0.05) if v else 0.0 for v in firsts]
+    np.testing.assert_allclose(gate["thresholds"], expected, atol=1e-4)
+    with pytest.raises(ValueError, match=r"quantile must be in \[0, 1\)"):
+        gate_thresholds(model, train, TASK, quantile=1.0)
+
+
+def test_image_progress_gate_moves_the_stage_only_where_the_potential_agrees(trained, potential):
+    """``gate=[τ_0..τ_{n-1}]``: the stage leaves k only on a pair labelled k + 1 whose second frame has
+    ψ̂_k ≥ τ_k (replayed by hand over a rendered random episode), and the goal pays only where
+    ψ̂_n(o') ≥ τ_{n-1}; a gate of zeros is the plain ``advance="next"`` rule."""
+    from clipmotion.vision.potential import load_potential
+
+    path, clf, _ = trained
+    with pytest.raises(ValueError, match="needs potential=CKPT and advance='next'"):
+        _image_progress(path, gate=[0.0] * TASK.n, advance="next")
+    with pytest.raises(ValueError, match="needs potential=CKPT and advance='next'"):
+        _image_progress(path, gate=[0.0] * TASK.n, potential=str(potential))
+    with pytest.raises(ValueError, match=f"list of {TASK.n} thresholds in"):
+        _image_progress(path, gate=[0.5], potential=str(potential), advance="next")
+    with pytest.raises(ValueError, match=f"list of {TASK.n} thresholds in"):
+        _image_progress(path, gate=[0.5, 0.5, 2.0, 0.5], potential=str(potential), advance="next")
+    psi_model, _ = load_potential(potential, TASK)
+
+    def run(gate):
+        reward = _image_progress(path, potential=str(potential), advance="next", gate=gate)
+        assert ("stage gate" in reward.describe()) == (gate is not None)
+        steps = _random_tracked_episode(reward, steps=60, seed=1, action_seed=0)
+        return reward, np.stack(steps.frames), reward.split(steps.observations)[1]
+
+    plain, frames, plain_stage = run(None)
+    labels = clf.similarities(frames[:-1], frames[1:]).argmax(1)
+    psi = psi_model.predict(frames)
+    zero, _, zero_stage = run([0.0] * TASK.n)
+    np.testing.assert_array_equal(zero_stage, plain_stage)
+    assert plain_stage.max() >= 1, "the random episode should leave stage 0 under the plain rule"
+    # a gate just above ψ̂ at the first advance: that advance (and all after it) waits for a higher ψ̂
+    first = int(np.argmax(np.diff(plain_stage) > 0))
+    gate = [0.0] * TASK.n
+    gate[0] = min(1.0, float(psi[first + 1, 0]) + 1e-3)
+    reward, _, stage = run(gate)
+    expected = [0]
+    for t, label in enumerate(labels):
+        k = expected[-1]
+        expected.append(k + 1 if label == k + 1 and psi[t + 1, k] >= gate[k] else k)
+    np.testing.assert_array_equal(stage, expected)
+    assert stage[first + 1] == 0, "the gated stage should not advance where the plain one did"
+    # the goal pay: at the goal stage, a goal call pays only where ψ̂_n(o') ≥ τ_{n-1}
+    n = TASK.n
+    obs = np.stack([reward.augment(np.zeros(TASK.obs_dim), n)] * len(frames))
+    batch = Transitions(obs[:-1], obs[1:], frames=frames[:-1], next_frames=frames[1:])
+    shaping = psi[1:, n] - psi[:-1, n]
+    for tau in (0.0, float(np.median(psi[1:, n])), 1.0):
+        gated = _image_progress(path, potential=str(potential), advance="next", gate=[0.0] * (n - 1) + [tau])
+        gated._labels = lambda sims: np.full(len(sims), n)  # the model calls every pair goal
+        r = gated.rewards(batch)
+        paid = psi[1:, n] >= tau
+        np.testing.assert_allclose(r, shaping + paid, atol=1e-5)
+        assert 0 < paid.sum() < len(paid) or tau in (0.0, 1.0)
+    assert zero.gate == [0.0] * n

@@ -26,6 +26,7 @@ frames. Every model made here is randomly initialised unless ``--pretrained`` gi
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable
@@ -43,7 +44,7 @@ from tqdm import tqdm
 
 from clipmotion.envs import RenderConfig
 from clipmotion.files import atomic_write, atomic_write_json
-from clipmotion.rewards import ProgressReward, StageTracker
+from clipmotion.rewards import MotionLabeller, ProgressReward, StageTracker
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import META_KEY, ModelCard, check_card, read_card, spec_text
 from clipmotion.vision.datasets import split_episodes
@@ -263,6 +264,32 @@ def potential_metrics(
     }
 
 
+def gate_thresholds(model: ImagePotential, data: FrameSet, task: TaskSpec, quantile: float = 0.05) -> dict[str, Any]:
+    """Where ψ̂ says each motion has really begun: per stage ``k < n``, the ``quantile`` of ψ̂_k(o')
+    over the pairs where the state labeller first calls motion ``k + 1`` in each episode of ``data``.
+
+    ``motion-image-progress``'s option ``gate`` (a list of these thresholds) moves the stage from
+    ``k`` to ``k + 1`` only on a frame with ψ̂_k ≥ τ_k: a motion-model call of hook with the gripper
+    nowhere near the handle does not look like any real hook's start. A stage with no such pair in
+    ``data`` gets τ = 0 (no gate). Returns ``{"quantile", "thresholds", "counts"}``."""
+    if not 0.0 <= quantile < 1.0:
+        raise ValueError(f"gate quantile must be in [0, 1), got {quantile!r}")
+    labeller = MotionLabeller(task)
+    pred = model.predict(data.frames)
+    firsts: list[list[float]] = [[] for _ in range(task.n)]
+    for episode in np.unique(data.episodes):
+        rows = np.flatnonzero(data.episodes == episode)
+        if len(rows) < 2:
+            continue
+        labels = labeller.labels(data.states[rows[:-1]], data.states[rows[1:]])
+        for k in range(task.n):
+            hits = np.flatnonzero(labels == k + 1)
+            if len(hits):
+                firsts[k].append(float(pred[rows[hits[0] + 1], k]))
+    thresholds = [float(np.quantile(v, quantile)) if v else 0.0 for v in firsts]
+    return {"quantile": quantile, "thresholds": [round(t, 4) for t in thresholds], "counts": [len(v) for v in firsts]}
+
+
 def train_potential(
     task: TaskSpec,
     data_dir: str | Path,
@@ -327,6 +354,7 @@ def train_potential(
                    "targets": config.targets, "val": potential_metrics(model, val, task, config.targets)}  # fmt: skip
         if heldout is not None:
             metrics["heldout"] = {"data": str(heldout_dir), **potential_metrics(model, heldout, task, config.targets)}
+        metrics["gate"] = gate_thresholds(model, train, task)  # for motion-image-progress's option gate
         save_potential(out, model, card)
         atomic_write_json(metrics_path(out), metrics)
         return metrics
@@ -356,5 +384,12 @@ def describe_metrics(metrics: dict[str, Any]) -> str:
             f"at the stage mae {m['at_stage']['mae']:.4f}; "
             f"shaping per step: state {sh['mean_state']:+.4f}, image {sh['mean_image']:+.4f}, |diff| {sh['mae']:.4f}, "
             f"corr {corr} (within a stage: corr {wcorr})"
+        )
+    gate = metrics.get("gate")
+    if gate is not None:
+        thresholds = json.dumps(gate["thresholds"], separators=(",", ":"))
+        lines.append(
+            f"  stage gate (motion-image-progress option gate=...): {thresholds} (the {gate['quantile']} quantile "
+            f"of psi-hat where motions 1..n first happen, from {gate['counts']} episodes)"
         )
     return "\n".join(lines)

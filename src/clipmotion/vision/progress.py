@@ -51,11 +51,20 @@ ADVANCES = ("any", "next")
 """How ``motion-image-progress``'s stage follows the labels (its ``advance`` option)."""
 
 
-def advance_stage(stage: int, label: int, advance: str = "any") -> int:
+def advance_stage(
+    stage: int, label: int, advance: str = "any", psi_next: np.ndarray | None = None, gate: list[float] | None = None
+) -> int:
     """The stage after a pair labelled ``label`` at ``stage``: the running maximum (``any``), or
-    ``stage + 1`` only for ``label == stage + 1`` (``next``)."""
+    ``stage + 1`` only for ``label == stage + 1`` (``next``); with ``gate`` (``next`` only), and only
+    where ψ̂ of the pair's second frame at the stage it leaves, ``psi_next[stage]``, is ``≥ gate[stage]``."""
     if advance == "next":
-        return stage + 1 if label == stage + 1 else stage
+        if label != stage + 1:
+            return stage
+        if gate is not None:
+            if psi_next is None:
+                raise ValueError("a gated stage needs psi_next, the potential of the pair's second frame")
+            return stage + 1 if psi_next[stage] >= gate[stage] else stage
+        return stage + 1
     return max(stage, label)
 
 
@@ -71,6 +80,14 @@ class ImageProgressReward(MotionImageReward):
     With ``potential``, the stage term becomes a potential of (frame, stage),
     ``Φ(o, k) = w · (k + ψ̂_k(o))``, and ``r = Φ(o', k') − Φ(o, k) + g · [k' = n and I = n]``:
     the within-stage term of ``motion-progress`` read from the frame ``o`` alone.
+
+    ``gate=[τ_0, …, τ_{n−1}]`` (with ``potential`` and ``advance="next"``): the stage moves from ``k`` to
+    ``k + 1`` only where ψ̂_k(o') ≥ τ_k as well, and the goal pays only where ψ̂_n(o') ≥ τ_{n−1}. The
+    thresholds are where real motions begin (:func:`~clipmotion.vision.potential.gate_thresholds`, which
+    ``train-potential`` writes into the potential's metrics as ``gate``): a call of *hook* with the gripper
+    nowhere near the handle, or of *goal* with the drawer shut, moves nothing and pays nothing. Why: on
+    drawer-open (``results/image-potential-next``) the stage ran ahead of the state labeller's on 60–95%
+    of the agents' steps and they farmed the goal calls that followed.
 
     ``advance="next"``: the stage moves only to the *next* one, ``k' = k + 1`` when the model calls
     the pair motion ``k + 1``, else ``k' = k``; a label further ahead is not enough. Why: with the
@@ -89,6 +106,7 @@ class ImageProgressReward(MotionImageReward):
         goal_reward: float = 1.0,
         potential: str | Path | None = None,
         advance: str = "any",
+        gate: list[float] | None = None,
         **kw: Any,
     ) -> None:
         refresh = sorted(k for k in kw if k.startswith("refresh_"))
@@ -105,7 +123,24 @@ class ImageProgressReward(MotionImageReward):
                 raise ValueError(f"{self.name} option {key!r} must be a finite number >= 0, got {value!r}")
         if advance not in ADVANCES:
             raise ValueError(f"{self.name} option 'advance' must be one of {', '.join(ADVANCES)}, got {advance!r}")
+        if gate is not None:
+            if potential is None or advance != "next":
+                raise ValueError(
+                    f"{self.name} option 'gate' reads the potential at the stage it leaves: it needs "
+                    f"potential=CKPT and advance='next' (got potential={potential!r}, advance={advance!r})"
+                )
+            if (
+                not isinstance(gate, list | tuple)
+                or len(gate) != task.n
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) and 0 <= v <= 1 for v in gate)
+            ):
+                raise ValueError(
+                    f"{self.name} option 'gate' must be a list of {task.n} thresholds in [0, 1], one per stage "
+                    f"0..{task.n - 1} of {task.name} (the potential's metrics 'gate'), got {gate!r}"
+                )
         super().__init__(task, model=model, **kw)
+        self.gate = None if gate is None else [float(v) for v in gate]
+        """ψ̂_k(o') must reach ``gate[k]`` for the stage to leave ``k`` (None: no gate)."""
         self.stage_value, self.goal_reward = float(stage_value), float(goal_reward)
         self.advance = advance
         """How a label moves the stage: ``any`` (to any higher label) or ``next`` (one stage at a time)."""
@@ -143,9 +178,15 @@ class ImageProgressReward(MotionImageReward):
         """A raw state with the stage's one-hot appended (:meth:`StageTracker.augment`)."""
         return self.tracker.augment(obs, stage)
 
-    def next_stage(self, stage: int, label: int) -> int:
-        """The stage after a pair labelled ``label`` at ``stage`` (see ``advance``)."""
-        return advance_stage(stage, label, self.advance)
+    def next_stage(self, stage: int, label: int, next_frame: np.ndarray | None = None) -> int:
+        """The stage after a pair labelled ``label`` at ``stage`` (see ``advance``); with ``gate``, the
+        pair's second frame ``next_frame`` is read by the potential."""
+        psi_next = None
+        if self.gate is not None and label == stage + 1:
+            if next_frame is None:
+                raise ValueError(f"{self.name} with option 'gate' needs the pair's second frame to move the stage")
+            psi_next = self._psi_values(np.asarray(next_frame)[None])[0]
+        return advance_stage(stage, label, self.advance, psi_next, self.gate)
 
     def start_episode(self) -> None:
         """Encode the class texts for the pairs :meth:`label_pair` scores until the next call (the
@@ -199,6 +240,8 @@ class ImageProgressReward(MotionImageReward):
             frames, next_frames = self._frames(batch, "frames", "next_frames")
             before, after = self.psi_pairs(frames, next_frames, stage, next_stage)
             progress = progress + after - before
+            if self.gate is not None:  # at the goal stage, `after` is ψ̂_n(o')
+                goal &= after >= self.gate[-1]
         return (self.stage_value * progress + self.goal_reward * goal).astype(np.float32)
 
     def psi(self, frames: np.ndarray, stage: np.ndarray) -> np.ndarray:
@@ -231,7 +274,8 @@ class ImageProgressReward(MotionImageReward):
         if self.potential is None:
             return text
         card = self.potential_card
-        return f"{text}; potential {self.potential_path} ({card.model.arch}, {card.pretrained.describe()})"
+        gate = "" if self.gate is None else f"; stage gate ψ̂ ≥ {self.gate}"
+        return f"{text}; potential {self.potential_path} ({card.model.arch}, {card.pretrained.describe()}){gate}"
 
     def _observed(self, batch: Transitions, sims: np.ndarray) -> np.ndarray:
         """The refresher (measure-only) labels the raw states under the stage one-hots."""
@@ -245,7 +289,8 @@ class ImageProgressReward(MotionImageReward):
 
 class ImageStageObservation(gym.Wrapper):
     """Append the one-hot of the stage that an image motion model tracks: ``k' = max(k, I(o, o'))``
-    (with the reward's ``advance="next"``, ``k + 1`` only when ``I = k + 1``).
+    (with the reward's ``advance="next"``, ``k + 1`` only when ``I = k + 1``; with its ``gate``, and
+    ψ̂_k(o') ≥ τ_k, which renders nothing more: the potential reads the frame just rendered).
 
     The env must render the frames the model was trained on (``make_env(task, render=
     reward.render_config)``). Every step renders the new frame and scores the pair; ``render()``
@@ -290,7 +335,7 @@ class ImageStageObservation(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         frame = self._frame_now()
         label = self.reward_model.label_pair(self._frame, frame)
-        self._frame, self._stage = frame, self.reward_model.next_stage(self._stage, label)
+        self._frame, self._stage = frame, self.reward_model.next_stage(self._stage, label, frame)
         aug = self.reward_model.augment(obs, self._stage).astype(self.observation_space.dtype)
         return aug, reward, terminated, truncated, {**info, "stage": self._stage, "image_motion": label}
 
