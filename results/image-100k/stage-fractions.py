@@ -32,6 +32,7 @@ from clipmotion.envs.episode import run_episode  # noqa: E402
 from clipmotion.experiments.rewards import build_reward  # noqa: E402
 from clipmotion.experiments.run_dir import RunDir, load_checkpoint  # noqa: E402
 from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
+from clipmotion.files import atomic_write  # noqa: E402
 from clipmotion.rewards import MotionLabeller  # noqa: E402
 from clipmotion.tasks import load_task  # noqa: E402
 
@@ -67,9 +68,10 @@ def row(run_dir: Path) -> str:
     finally:
         env.close()
     total = counts.sum()
+    rule = reward.advance if getattr(reward, "gate", None) is None else f"{reward.advance}, gate {reward.gate}"
     fractions = ", ".join(f"{task.label_name(k)} {100 * c / total:.0f}%" for k, c in enumerate(counts) if c)
     return (
-        f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples']} | {reward.advance} "
+        f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples']} | {rule} "
         f"| {100 * success // EPISODES}% "
         f"| {fractions} | {agree / total:.2f} / {ahead / total:.2f} / {behind / total:.2f} |"
     )
@@ -87,7 +89,8 @@ def main() -> None:
         "from its image model as in training and evaluation; steps labelled by the state labeller. The image "
         "model is RANDOMLY INITIALISED and trained here (`results/vision-agents`).",
         "*Image stage vs state stage*: fractions of the steps where the stage the agent observed (from the image "
-        "model's labels, by the run's *advance* rule: `any`, the running maximum; `next`, one stage at a time) "
+        "model's labels, by the run's *advance* rule: `any`, the running maximum; `next`, one stage at a time; "
+        "with a gate, only where ψ̂ agrees) "
         "equals / is ahead of / is behind the state labeller's running maximum (the stage of `motion-progress`).",
         "",
         "| run | samples | advance | success | steps per motion (state labeller) "
@@ -101,9 +104,7 @@ def main() -> None:
             continue
         lines.append(row(run))
         print(lines[-1])
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(out)
+    atomic_write(out, "\n".join(lines) + "\n")
     print(f"wrote {out} ({len(lines) - header} runs)")
 
 

@@ -61,7 +61,7 @@ def main() -> None:
                 c[3] += 1
                 c[4] += bool((k == n).any() and not (truth == n).any())
     lines = [
-        f"# The image stage against the state stage, offline (`results/image-potential-40k/stage-rules.py`)",
+        "# The image stage against the state stage, offline (`results/image-potential-40k/stage-rules.py`)",
         "",
         f"Model `{model_path}` ({clf.card.pretrained.describe()}), min_confidence {min_conf}, on every pair of "
         f"`{data_dir}` ({len(pairs)} pairs). Per step: the image stage (from the model's labels, by each rule) "
