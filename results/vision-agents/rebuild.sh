@@ -10,7 +10,10 @@
 #      metrics.csv are copied to results/vision-agents/<task>/rebuilt-agents/runs/ (for git);
 #   2. collect.sh on those agents (AGENT_RUNS=SCRATCH/n3/runs): datasets/agents{,-heldout}/<task>;
 #   3. train.sh, the two models side by side (KINDS=motion, KINDS=zsrm), at PRECISION (bf16 by
-#      default; PRECISION=fp32 on a CPU without bf16 units, where bf16 is slower).
+#      default; PRECISION=fp32 on a CPU without bf16 units, where bf16 is slower);
+#   4. potential.sh: the one-frame image potential psi-hat (models/agents/<task>/potential.safetensors,
+#      its metrics with the stage gate's thresholds in results/vision-agents/<task>/potential-metrics.json),
+#      which motion-image-progress's potential-next and gate-next arms read.
 #
 # Only the tasks of results/progress-100k/n3 (drawer-open, plate-slide-side, pick-place,
 # push-back): button-press and window-close draw on results/fastpath-100k's bf16-compiled runs.
@@ -67,3 +70,7 @@ KINDS=motion bash results/vision-agents/train.sh "$CM" "$TASK" > "$SCRATCH-$TASK
 KINDS=zsrm bash results/vision-agents/train.sh "$CM" "$TASK" > "$SCRATCH-$TASK-zsrm.log" 2>&1
 wait $!
 tail -n 3 "$SCRATCH-$TASK-motion.log" "$SCRATCH-$TASK-zsrm.log"
+
+echo "== 4. image potential of $TASK"
+bash results/vision-agents/potential.sh "$CM" "$TASK" > "$SCRATCH-$TASK-potential.log" 2>&1
+tail -n 3 "$SCRATCH-$TASK-potential.log"
