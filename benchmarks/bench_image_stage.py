@@ -4,7 +4,7 @@ An image-reward episode of ``motion-image`` renders every step and scores the ep
 one batch at its end. ``motion-image-progress`` also has to label every pair *as the agent acts*
 (the next observation carries the stage), one pair per model call; its reward then reuses those
 scores for the goal calls (``_episode_similarities``; before 2026-12-18's eleventh session it scored
-the batch again). Four ways to run one 100-step episode, alternating:
+the batch again). Five ways to run one 100-step episode, alternating:
 
 * ``motion-image``: env steps + renders + one batched scoring of the 100 pairs;
 * ``progress, texts cached``: ``ImageStageObservation`` as shipped (the class texts encoded once
@@ -13,7 +13,10 @@ the batch again). Four ways to run one 100-step episode, alternating:
   per-step call of ``similarities`` does);
 * ``progress + potential``: ``progress, texts cached`` with the one-frame image potential
   (``potential=CKPT``, :mod:`clipmotion.vision.potential`): the reward also runs ψ̂ on the
-  episode's frames, once batched.
+  episode's frames, once batched;
+* ``progress + potential, eval() at every call``: the same as every scoring call was before
+  2026-12-24: ``module.eval()`` at each call (a walk over the whole module tree), where the calls
+  now switch only a model left training.
 
 The models are the ``small`` config at 64 px (``results/vision-agents``' models) with random weights
 (speed does not depend on them). Medians over ``--repeats`` episodes, one torch thread.
@@ -66,6 +69,25 @@ def random_potential(folder: Path, size: int) -> Path:
     return path
 
 
+EVAL_WAY = "progress + potential, eval() at every call"
+
+
+def switch_to_eval_at_every_call(reward) -> None:  # noqa: ANN001
+    """What the scoring calls did before 2026-12-24 (seventeenth session): ``module.eval()`` on every
+    call, which walks the whole module tree even when it is in eval mode already; now they switch
+    only a model left training (``clipmotion.vision.model.ensure_eval``)."""
+    clf, psi = reward.classifier, reward.potential
+    for owner, name, module in ((clf, "similarities", clf.model), (clf, "text_features", clf.model),
+                                (psi, "predict", psi)):  # fmt: skip
+        call = getattr(owner, name)
+
+        def with_eval(*a, _call=call, _module=module, **k):  # noqa: ANN002, ANN003, ANN202
+            _module.eval()
+            return _call(*a, **k)
+
+        setattr(owner, name, with_eval)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--repeats", type=int, default=15)
@@ -83,14 +105,17 @@ def main() -> None:
         naive.start_episode = lambda: None  # type: ignore[method-assign]  # texts encoded at every pair
         psi = random_potential(Path(tmp), args.size)
         shaped = make_reward("motion-image-progress", task, model=str(path), potential=str(psi))
+        old_eval = make_reward("motion-image-progress", task, model=str(path), potential=str(psi))
+        switch_to_eval_at_every_call(old_eval)
         envs = {
             "motion-image": make_env(task, render=image.render_config, seed=0),
             "progress, texts cached": progress.observe(make_env(task, render=image.render_config, seed=0)),
             "progress, texts per pair": naive.observe(make_env(task, render=image.render_config, seed=0)),
             "progress + potential": shaped.observe(make_env(task, render=image.render_config, seed=0)),
+            EVAL_WAY: old_eval.observe(make_env(task, render=image.render_config, seed=0)),
         }
         models = {"motion-image": image, "progress, texts cached": progress, "progress, texts per pair": naive,
-                  "progress + potential": shaped}  # fmt: skip
+                  "progress + potential": shaped, EVAL_WAY: old_eval}  # fmt: skip
         actions = np.random.default_rng(0).uniform(-1, 1, (100, 4)).astype(np.float32)
         times: dict[str, list[float]] = {k: [] for k in envs}
         last: dict[str, Transitions] = {}  # each way's latest episode batch

@@ -6,6 +6,7 @@ package's ``collect``) and one fine-tuned small model are shared by the whole mo
 
 from __future__ import annotations
 
+import copy
 import json
 
 import numpy as np
@@ -96,6 +97,35 @@ def test_save_load_gives_identical_predictions(trained, splits):
     assert card.task_name == TASK.name and card.pretrained.random_init and card.model.image_size == SIZE
     assert card.spec_text == open(TASK.source).read()
     assert card.training["epochs_done"] == CONFIG.epochs
+
+
+def test_scoring_a_model_left_in_training_mode_uses_eval_mode(trained, splits, potential):
+    """The towers' BatchNorm layers use the batch's statistics in training mode: a classifier or a
+    potential whose model was left training (after fine-tuning) still scores as in eval mode, and
+    is in eval mode afterwards; scoring one pair at a time gives the batch's scores (no batch
+    statistics)."""
+    from clipmotion.vision.potential import load_potential
+
+    path, _, _ = trained
+    _, val = splits
+    o, o2 = val.pairs(np.arange(8))
+    clf = load_model(path, task=TASK)
+    expected = clf.similarities(o, o2)
+    text = clf.text_features()
+    training = copy.deepcopy(clf.model).train()  # a forward pass in training mode moves BatchNorm's running stats
+    with torch.no_grad():
+        in_training = (training.encode_image(training.pixels(o, o2)) @ text.T).numpy()
+    assert not np.allclose(in_training, expected, atol=1e-4), "training mode must differ, or this checks nothing"
+    clf.model.train()
+    np.testing.assert_allclose(clf.similarities(o, o2), expected, rtol=1e-5, atol=1e-6)
+    assert not any(m.training for m in clf.model.modules())
+    one_by_one = np.concatenate([clf.similarities(o[i : i + 1], o2[i : i + 1], batch_size=1) for i in range(len(o))])
+    np.testing.assert_allclose(one_by_one, expected, rtol=1e-4, atol=1e-5)
+    psi, _ = load_potential(potential, TASK)
+    expected_psi = psi.predict(o2)
+    psi.train()
+    np.testing.assert_allclose(psi.predict(o2), expected_psi, rtol=1e-5, atol=1e-6)
+    assert not any(m.training for m in psi.modules())
 
 
 def test_checkpoint_errors_are_clear(trained, tmp_path):

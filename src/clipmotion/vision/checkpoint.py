@@ -28,7 +28,7 @@ from safetensors.torch import load_file, save_file
 from clipmotion.envs import RenderConfig
 from clipmotion.files import atomic_write
 from clipmotion.tasks import TaskSpec, known_tasks, load_task
-from clipmotion.vision.model import ImageCLIP, ModelConfig, PretrainedSource, quiet_open_clip, tokenizer
+from clipmotion.vision.model import ImageCLIP, ModelConfig, PretrainedSource, ensure_eval, quiet_open_clip, tokenizer
 from clipmotion.vision.texts import class_names, class_texts, targets
 
 FORMAT = "clipmotion-vision/1"
@@ -157,7 +157,7 @@ class ImageClassifier:
         """``(K, E)`` unit-length embeddings of the class texts, as :meth:`similarities` computes them."""
         if precision not in SCORE_PRECISIONS:
             raise ValueError(f"precision must be one of {', '.join(SCORE_PRECISIONS)}, got {precision!r}")
-        self.model.eval()
+        ensure_eval(self.model)
         bf16 = precision == "bf16"
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16):
             text = self.model.encode_text(self.tokens.to(self.device))  # (K, E), unit length
@@ -178,7 +178,7 @@ class ImageClassifier:
         """
         if text is None:
             text = self.text_features(precision)
-        self.model.eval()
+        ensure_eval(self.model)
         bf16 = precision == "bf16"
         autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16)
         out = []

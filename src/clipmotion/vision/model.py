@@ -183,6 +183,16 @@ def expand_input_channels(conv: nn.Conv2d, m: int) -> nn.Conv2d:
     return wide
 
 
+def ensure_eval(module: nn.Module) -> nn.Module:
+    """``module`` in eval mode, switched only if it is not already: ``eval()`` walks every submodule
+    (~120 in the ``small`` config, ~2 ms), which a reward that scores one pair per env step paid at
+    every step (``BENCHMARKS.md``). ``train()`` and ``eval()`` set the whole tree, so the top
+    module's flag stands for it."""
+    if module.training:
+        module.eval()
+    return module
+
+
 def create_clip(arch: str, image_size: int, pretrained: PretrainedSource) -> nn.Module:
     """The standard 3-channel open_clip model with the requested weights."""
     source = None if pretrained.kind == "none" else pretrained.value

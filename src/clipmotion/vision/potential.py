@@ -53,6 +53,7 @@ from clipmotion.vision.model import (
     PretrainedSource,
     check_frame_shape,
     create_clip,
+    ensure_eval,
     normalised_pixels,
     quiet_open_clip,
 )
@@ -97,7 +98,7 @@ class ImagePotential(nn.Module):
     @torch.no_grad()
     def predict(self, frames: np.ndarray, batch_size: int = 256) -> np.ndarray:
         """``(B, n + 1)`` float32 ψ̂ of uint8 frames."""
-        self.eval()
+        ensure_eval(self)
         out = [self(self.pixels(frames[i : i + batch_size])).float().cpu() for i in range(0, len(frames), batch_size)]
         return torch.cat(out).numpy() if out else np.zeros((0, self.stages), dtype=np.float32)
 
