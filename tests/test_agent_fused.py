@@ -62,15 +62,28 @@ def test_a_weight_that_does_not_fit_is_refused() -> None:
         fused.layer_norm_silu(torch.randn(4, 5, 8), torch.ones(3, 1, 8), torch.zeros(3, 1, 8))
 
 
-def test_fused_agent_updates_like_the_torch_ops_and_keeps_its_state_dict() -> None:
+def test_fused_agent_updates_like_the_torch_ops_and_keeps_its_state_dict(monkeypatch) -> None:
     plain = DDPGAgent(6, 2, SMALL, seed=0)
     fast = DDPGAgent(6, 2, DDPGConfig(**{**SMALL.to_dict(), "fused": True}), seed=0)
     nets = (fast.encoder, fast.actor, fast.critic, fast.critic_target)
     layers = [m for net in nets for m in net.modules() if isinstance(m, Layers)]
     assert len(layers) == 5 and all(m.fused for m in layers)  # the encoder's two, actor, critic, target
+    calls = {"forward": 0, "backward": 0}
+
+    def counted(name, run):  # noqa: ANN001, ANN202
+        def call(*args):  # noqa: ANN002, ANN202
+            calls[name] += 1
+            return run(*args)
+
+        return call
+
+    monkeypatch.setattr(fused, "_run_forward", counted("forward", fused._run_forward))
+    monkeypatch.setattr(fused, "_run_backward", counted("backward", fused._run_backward))
     for step, b in enumerate(batches(30)):
         mp, mf = plain.update(b, step), fast.update(b, step)
-    assert mf != mp  # the kernel ran: not bit-identical to torch's ops
+    # the kernel ran, forward and backward (on some CPUs its results equal torch's to the bit, so the
+    # metrics alone cannot tell)
+    assert calls["forward"] > 0 and calls["backward"] > 0, calls
     for key in mp:
         assert mf[key] == pytest.approx(mp[key], rel=1e-3, abs=1e-4), key
     for tp, tf in zip(all_state_tensors(plain), all_state_tensors(fast), strict=True):
