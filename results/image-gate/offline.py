@@ -39,17 +39,18 @@ from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
 from clipmotion.files import atomic_write  # noqa: E402
 from clipmotion.rewards import MotionLabeller  # noqa: E402
 from clipmotion.tasks import load_task  # noqa: E402
+from clipmotion.vision.progress import advance_stage  # noqa: E402
 
 EPISODES, STEPS = 5, 500
 TAUS = (0.3, 0.5, 0.7)
 
 
 def stages(labels: np.ndarray, psi_next: np.ndarray, tau: np.ndarray | None, n: int) -> np.ndarray:
-    """The stage after each pair: one stage at a time, gated by ψ̂_k(o') ≥ τ_k (None: no gate)."""
+    """The stage after each pair: one stage at a time, gated by ψ̂_k(o') ≥ τ_k (None: no gate), by the
+    reward's own rule (:func:`clipmotion.vision.progress.advance_stage`)."""
     k, out = 0, np.empty(len(labels), dtype=np.int64)
     for t, label in enumerate(labels):
-        if label == k + 1 and k < n and (tau is None or psi_next[t, k] >= tau[k]):
-            k += 1
+        k = advance_stage(k, int(label), "next", psi_next[t], None if tau is None else list(tau))
         out[t] = k
     return out
 
