@@ -726,9 +726,9 @@ def test_image_progress_options_and_what_it_refuses(trained, tmp_path):
     from clipmotion.experiments.trainer import TrainConfig, Trainer
 
     path, _, _ = trained
-    with pytest.raises(ValueError, match="does not fine-tune it or change its threshold"):
-        _image_progress(path, refresh_every=100)  # refresh_steps defaults to 20
-    with pytest.raises(ValueError, match="does not fine-tune it or change its threshold"):
+    assert _image_progress(path, refresh_every=100).fine_tunes  # refresh_steps defaults to 20
+    assert not _image_progress(path, refresh_every=100, refresh_steps=0).fine_tunes  # measures only
+    with pytest.raises(ValueError, match="does not choose its threshold anew at each refresh"):
         _image_progress(path, refresh_every=100, refresh_steps=0, refresh_confidence=True)
     with pytest.raises(ValueError, match="'stage_value' must be a finite number >= 0"):
         _image_progress(path, stage_value=-1)
@@ -743,6 +743,47 @@ def test_image_progress_options_and_what_it_refuses(trained, tmp_path):
     with pytest.raises(ValueError, match="counterfactual_stages needs a reward that tracks the task's stage from"):
         Trainer.create(cfg, tmp_path / "crm")
     assert not (tmp_path / "crm").exists()
+
+
+def test_a_refreshed_image_stage_is_evaluated_with_the_samplers_fine_tuned_model(trained, tmp_path):
+    """With refresh_steps > 0 the sampler fine-tunes the model whose stage the agent observes; the
+    evaluator, `evaluate` and the run as an agent policy must track the stage with those weights,
+    not with the checkpoint the run started from. More than one worker is refused."""
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.agent_policy import AgentPolicy
+    from clipmotion.experiments.run_dir import CheckpointError
+    from clipmotion.experiments.trainer import TrainConfig, Trainer, evaluate_checkpoint
+
+    path, _, _ = trained
+    original = load_model(path, task=TASK).model.state_dict()
+    options = {"model": str(path), "refresh_every": 50, "refresh_steps": 5, "refresh_batch_size": 16,
+               "refresh_lr": 1e-3}  # fmt: skip
+    cfg = TrainConfig(task=TASK.name, reward="motion-image-progress", reward_options=options,
+                      steps=150, episode_steps=50, updates_per_episode=2, warmup_samples=50, batch_size=32,
+                      eval_every=150, eval_episodes=1, eval_horizon=30, eval_early_steps=10,
+                      agent=DDPGConfig(hidden_dim=16, feature_dim=8))  # fmt: skip
+    with pytest.raises(ValueError, match="with 2 workers each would fine-tune its own: use workers=1"):
+        Trainer.create(TrainConfig.from_dict({**cfg.to_dict(), "workers": 2}), tmp_path / "two")
+    assert not (tmp_path / "two").exists()
+    trainer = Trainer.create(cfg, tmp_path / "run")
+    try:
+        assert trainer.syncs_stage_model
+        rows = trainer.train()
+        tuned = trainer.sampler.workers[0].reward_model.model_state()
+        evaluated = trainer.reward_model.model_state()  # the evaluator's stage model
+    finally:
+        trainer.close()
+    assert any(not torch.equal(tuned[k], original[k]) for k in original)  # the sampler fine-tuned it
+    assert all(torch.equal(evaluated[k], tuned[k]) for k in tuned)  # and the evaluator scored with that
+    again = evaluate_checkpoint(tmp_path / "run")
+    assert again["success_rate"] == rows[-1]["success_rate"]
+    assert again["env_return"] == pytest.approx(rows[-1]["env_return"])
+    policy = AgentPolicy(tmp_path / "run", TASK)
+    held = policy._image.model_state()
+    assert all(torch.equal(held[k], tuned[k]) for k in tuned)
+    (tmp_path / "run" / "checkpoints" / "ckpt-000000150" / "reward-0.pt").unlink()
+    with pytest.raises(CheckpointError, match=r"reward-0\.pt: missing"):
+        evaluate_checkpoint(tmp_path / "run")
 
 
 def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(trained, tmp_path):

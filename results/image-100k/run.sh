@@ -30,6 +30,9 @@
 #                  as well, and the goal pays only where psi-hat_n(o') >= tau_n-1; the thresholds are where real
 #                  motions begin (results/image-gate/TASK-gate.json's first entry, from results/image-gate/calibrate.py,
 #                  or else the potential's own metrics' "gate", which train-potential writes)
+#   ARM=gate-next-refresh  ARM=gate-next with ARM=refresh's fine-tuning (refresh_steps=100 at lr 1e-4 every 10K
+#                  samples): the motion model whose calls move the stage is fine-tuned on the agent's own
+#                  transitions, labelled by the state labeller; the evaluator tracks the stage with those weights
 # STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated,
 # RESULTS (default results/image-100k) the folder the run folders and wall-times.txt go under.
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
@@ -42,22 +45,22 @@ case $ARM in
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
-  confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next|gate-next)
+  confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next|gate-next|gate-next-refresh)
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
     OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=0"
     case $ARM in potential*|gate*) OPTS="$OPTS --reward-option potential=models/agents/$TASK/potential.safetensors" ;; esac
-    case $ARM in *-next) OPTS="$OPTS --reward-option advance=next" ;; esac
-    if [ "$ARM" = gate-next ]; then
+    case $ARM in *-next|*-next-refresh) OPTS="$OPTS --reward-option advance=next" ;; esac
+    if case $ARM in gate-next*) true ;; *) false ;; esac; then
       GATE=$(python3 -c 'import json, os, sys
 calibrated, own = sys.argv[1:]
 g = json.load(open(calibrated))["gates"][0] if os.path.exists(calibrated) else json.load(open(own))["gate"]
 print(json.dumps(g["thresholds"], separators=(",", ":")))' "results/image-gate/$TASK-gate.json" "models/agents/$TASK/potential-metrics.json")
       OPTS="$OPTS --reward-option gate=$GATE"
     fi
-    case $ARM in confident|stages*|potential*|gate*) ;; *) OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;; esac
+    case $ARM in confident|stages*|potential*|gate-next) ;; gate-next-refresh) OPTS="${OPTS/refresh_steps=0/refresh_steps=100} --reward-option refresh_lr=1e-4" ;; *) OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;; esac
     [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next or gate-next, got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next or gate-next-refresh, got $ARM" >&2; exit 2 ;;
 esac
 if case $ARM in stages*|potential*|gate*) true ;; *) false ;; esac && [ "$REWARD" != motion-image-progress ]; then
   echo "ARM=$ARM is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2

@@ -30,7 +30,7 @@ from clipmotion.agents import DDPGAgent  # noqa: E402
 from clipmotion.envs import ACTION_DIM, make_env  # noqa: E402
 from clipmotion.envs.episode import run_episode  # noqa: E402
 from clipmotion.experiments.rewards import build_reward  # noqa: E402
-from clipmotion.experiments.run_dir import RunDir, load_checkpoint  # noqa: E402
+from clipmotion.experiments.run_dir import RunDir, load_checkpoint, load_refreshed_weights  # noqa: E402
 from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
 from clipmotion.files import atomic_write  # noqa: E402
 from clipmotion.rewards import MotionLabeller  # noqa: E402
@@ -45,8 +45,8 @@ def row(run_dir: Path) -> str:
     task = load_task(cfg.task)
     path = run.resolve_checkpoint(None)
     agent_state, state = load_checkpoint(path)
-    options = {k: v for k, v in cfg.reward_options.items() if not k.startswith("refresh_")}  # measure only
-    reward = build_reward(cfg.reward, task, options)
+    reward = build_reward(cfg.reward, task, cfg.reward_options)  # nothing here refreshes it: it scores no batch
+    load_refreshed_weights(reward, path)  # a run that fine-tuned its model (refresh_steps > 0): those weights
     agent = DDPGAgent(task.obs_dim + reward.stage_dim, ACTION_DIM, cfg.agent, seed=cfg.seed)
     agent.load_state_dict(agent_state)
     env = reward.observe(make_env(task, episode_steps=STEPS, render=reward.render_config, seed=cfg.seed))

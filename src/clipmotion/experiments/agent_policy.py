@@ -19,7 +19,7 @@ from clipmotion.agents import DDPGAgent
 from clipmotion.data.policies import AGENT_PREFIX, register_policy_loader
 from clipmotion.envs import ACTION_DIM, RenderConfig
 from clipmotion.experiments.rewards import build_reward, observes_stage
-from clipmotion.experiments.run_dir import RunDir, load_checkpoint
+from clipmotion.experiments.run_dir import RunDir, load_checkpoint, load_refreshed_weights
 from clipmotion.rewards import StageTracker, stage_tracker, tracks_stage_from_frames
 from clipmotion.tasks import TaskSpec, load_task
 
@@ -65,6 +65,7 @@ class AgentPolicy:
         if extra:
             model = build_reward(config.reward, task, config.reward_options)
             if tracks_stage_from_frames(model):
+                load_refreshed_weights(model, self.checkpoint)  # the weights its sampler scored with
                 self._image, self.render_config = model, model.render_config
             else:
                 self._tracker = stage_tracker(model)

@@ -150,6 +150,12 @@ class Worker:
         refresher = getattr(self.reward_model, "refresher", None)
         return None if refresher is None else refresher.state_dict()
 
+    def reward_model_state(self) -> dict[str, torch.Tensor] | None:
+        """The weights an image reward that fine-tunes itself scores with now, else None."""
+        if not getattr(self.reward_model, "fine_tunes", False):
+            return None
+        return self.reward_model.model_state()  # type: ignore[union-attr]
+
     def set_reward_state(self, state: dict[str, Any] | None) -> None:
         refresher = getattr(self.reward_model, "refresher", None)
         if (refresher is None) != (state is None):
@@ -194,6 +200,10 @@ class InProcessSampler:
     def get_reward_states(self) -> list[dict[str, Any] | None]:
         return [w.reward_state() for w in self.workers]
 
+    def get_reward_model_state(self) -> dict[str, torch.Tensor] | None:
+        """Worker 0's :meth:`Worker.reward_model_state`."""
+        return self.workers[0].reward_model_state()
+
     def set_reward_states(self, states: list[dict[str, Any] | None]) -> None:
         _check_states(states, len(self.workers))
         for w, s in zip(self.workers, states, strict=True):
@@ -237,6 +247,10 @@ class RaySampler:
 
     def get_reward_states(self) -> list[dict[str, Any] | None]:
         return self._ray.get([a.reward_state.remote() for a in self.actors])
+
+    def get_reward_model_state(self) -> dict[str, torch.Tensor] | None:
+        """Worker 0's :meth:`Worker.reward_model_state`."""
+        return self._ray.get(self.actors[0].reward_model_state.remote())
 
     def set_reward_states(self, states: list[dict[str, Any] | None]) -> None:
         _check_states(states, len(self.actors))

@@ -38,6 +38,7 @@ from clipmotion.experiments.run_dir import (
     CheckpointError,
     RunDir,
     load_checkpoint,
+    load_refreshed_weights,
     read_checkpoint_file,
 )
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
@@ -47,6 +48,7 @@ from clipmotion.rewards import (
     option_value,
     stage_dim,
     stage_tracker,
+    tracks_stage_from_frames,
 )
 from clipmotion.seeds import eval_seed, replay_rng
 from clipmotion.tasks import TaskSpec, load_task
@@ -310,6 +312,21 @@ def _lanes(config: TrainConfig, model: RewardModel, task: TaskSpec) -> int:
     return task.n + 1
 
 
+def _syncs_stage_model(config: TrainConfig, model: RewardModel) -> bool:
+    """Whether the evaluator must take the sampler's fine-tuned weights before each evaluation: an image
+    reward that tracks the stage itself (``motion-image-progress``) and fine-tunes itself (``refresh_steps``
+    > 0). Only with one worker: each worker would fine-tune a model of its own, on its own episodes."""
+    if not (tracks_stage_from_frames(model) and getattr(model, "fine_tunes", False)):
+        return False
+    if config.workers != 1:
+        raise ValueError(
+            f"{config.reward} with refresh_steps > 0 fine-tunes the model whose stage the agent observes, in the "
+            f"sampler worker; with {config.workers} workers each would fine-tune its own: use workers=1 "
+            "(or refresh_steps=0, which only measures)"
+        )
+    return True
+
+
 class Trainer:
     """Owns the agent, replay buffer, sampler, evaluator and run folder of one run."""
 
@@ -326,6 +343,8 @@ class Trainer:
         self.task = load_task(cfg.task)
         self.reward_model = reward_model or build_reward(cfg.reward, self.task, cfg.reward_options)
         needs_frames = bool(self.reward_model.needs_frames)
+        self.syncs_stage_model = _syncs_stage_model(cfg, self.reward_model)
+        """The evaluator's stage model takes the sampler's fine-tuned weights before each evaluation."""
         spec = WorkerSpec(
             task=cfg.task,
             episode_steps=cfg.episode_steps,
@@ -369,6 +388,7 @@ class Trainer:
         task = load_task(config.task)
         model = build_reward(config.reward, task, config.reward_options)  # fail before
         _lanes(config, model, task)  # creating the folder
+        _syncs_stage_model(config, model)
         if model.needs_frames:
             _render_for(model, config)
         run = RunDir.create(out, config.to_dict())
@@ -463,6 +483,8 @@ class Trainer:
         return rewards
 
     def _evaluate(self) -> dict[str, Any]:
+        if self.syncs_stage_model:  # the agent is evaluated on the stage its sampler's model tracks now
+            self.reward_model.load_model_state(self.sampler.get_reward_model_state())  # type: ignore[attr-defined]
         result = self.evaluator.run(self.agent, self.samples)
         row = {
             "samples": self.samples, "episodes": self.episodes, "updates": self.updates,
@@ -592,6 +614,8 @@ def evaluate_checkpoint(
     # the stage an agent observes comes from its reward model's tracker (states) or, for an image reward,
     # from the model itself: load it
     stage_model = build_reward(cfg.reward, task, cfg.reward_options) if extra else None
+    if stage_model is not None:
+        load_refreshed_weights(stage_model, path)
     evaluator = Evaluator(
         task, episodes or cfg.eval_episodes, cfg.eval_horizon, cfg.eval_early_steps, seed=eval_seed(cfg.seed),
         stage_model=stage_model,

@@ -26,9 +26,14 @@ have), so the reward is as sparse as the motion sequence is long; option ``poten
 one read from the frame (:mod:`clipmotion.vision.potential`, trained on frames with known states).
 The stage comes from the image model at
 training *and* evaluation time (the evaluator renders and scores too); the state labeller is
-not used. On-policy refresh only measures here (``refresh_every=K, refresh_steps=0``: the model's
-accuracy and per-label reward gap on the agent's transitions, :mod:`clipmotion.vision.refresh`);
-it does not fine-tune, since the evaluator's copy of the model would not be the fine-tuned one.
+not used at evaluation. On-policy refresh (:mod:`clipmotion.vision.refresh`) measures the model on the
+agent's transitions (``refresh_every=K``, accuracy and per-label reward gap against the state
+labeller) and, with ``refresh_steps > 0``, fine-tunes it on them, as for ``motion-image``: the
+trainer then hands the fine-tuned weights to its evaluator before every evaluation, and
+``evaluate``, ``label --policy`` and ``collect agent:RUN_DIR`` load them from the checkpoint, so
+the stage an agent observes always comes from the model its sampler scored with (one sampler
+worker only: each worker would fine-tune a model of its own). ``refresh_confidence`` is refused:
+a threshold chosen anew in the sampler would not reach the evaluator.
 """
 
 from __future__ import annotations
@@ -109,14 +114,11 @@ class ImageProgressReward(MotionImageReward):
         gate: list[float] | None = None,
         **kw: Any,
     ) -> None:
-        refresh = sorted(k for k in kw if k.startswith("refresh_"))
-        if refresh and (kw.get("refresh_steps") != 0 or kw.get("refresh_confidence")):
-            given = ", ".join(f"{k}={kw.get(k)!r}" for k in refresh)
+        if kw.get("refresh_confidence"):
             raise ValueError(
-                f"{self.name} measures its model on the agent's transitions (refresh_every=K, refresh_steps=0) but "
-                f"does not fine-tune it or change its threshold (got {given}): "
-                "its evaluator tracks the stage with its own copy of the model, which a refresh in the sampler "
-                "would not change"
+                f"{self.name} does not choose its threshold anew at each refresh (got refresh_confidence="
+                f"{kw['refresh_confidence']!r}): its evaluator tracks the stage with the sampler's fine-tuned "
+                "weights, not with a threshold chosen in the sampler; give min_confidence=P instead"
             )
         for key, value in (("stage_value", stage_value), ("goal_reward", goal_reward)):
             if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < 0:
@@ -233,7 +235,7 @@ class ImageProgressReward(MotionImageReward):
             raise ValueError(f"{self.name}: a stage fell within a transition; the observations are not one episode's")
         sims = self._episode_similarities(batch)
         labels = self._labels(sims)
-        self._observed(batch, sims)  # measured on the agent's transitions (refresh_every, refresh_steps=0)
+        self._observed(batch, sims)  # the refresher: measured on the agent's transitions, maybe fine-tuned after
         goal = (labels == self.task.n) & (next_stage == self.task.n)
         progress = next_stage - stage
         if self.potential is not None:
@@ -278,7 +280,7 @@ class ImageProgressReward(MotionImageReward):
         return f"{text}; potential {self.potential_path} ({card.model.arch}, {card.pretrained.describe()}){gate}"
 
     def _observed(self, batch: Transitions, sims: np.ndarray) -> np.ndarray:
-        """The refresher (measure-only) labels the raw states under the stage one-hots."""
+        """The refresher labels the raw states under the stage one-hots."""
         raw = batch._replace(obs=self.split(batch.obs)[0], next_obs=self.split(batch.next_obs)[0])
         return super()._observed(raw, sims)
 

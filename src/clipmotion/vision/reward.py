@@ -134,6 +134,20 @@ class _ImageReward:
     def _score(self, *frames: np.ndarray) -> np.ndarray:
         return self.classifier.similarities(*frames, batch_size=self.batch_size, precision=self.precision)
 
+    @property
+    def fine_tunes(self) -> bool:
+        """Whether on-policy refresh changes the model's weights (``refresh_steps > 0``)."""
+        return self.refresher is not None and self.refresher.config.steps > 0
+
+    def model_state(self) -> dict[str, torch.Tensor]:
+        """The scoring model's weights as they are now (fine-tuned ones, after a refresh)."""
+        return self.classifier.model.state_dict()
+
+    def load_model_state(self, state: dict[str, torch.Tensor]) -> None:
+        """Score with these weights (:meth:`model_state` of another copy of this reward, or the
+        ``model`` of a checkpointed refresh state) from the next episode or batch on."""
+        self.classifier.model.load_state_dict(state)
+
     def _observed(self, batch: Transitions, sims: np.ndarray) -> np.ndarray:
         """``sims`` after handing the scored batch to the refresher (which may fine-tune the model
         for the *next* batches); the batch itself keeps the rewards of the model that scored it."""
