@@ -12,8 +12,15 @@ observes, so this is what the rule does on these states, not what an agent train
   the pair ends on at the stage it leaves;
 * `gate q` (the thresholds of GATES.json, `calibrate.py`): per stage, `ψ̂_k(o') ≥ τ_k`, τ_k the
   q-quantile of ψ̂_k where real motions k + 1 begin in the model's training data;
+* `gate q, m in a row` (offline only, not a reward option): the gate of the first quantile of GATES.json, and
+  the stage moves only after m consecutive pairs that would each move it (a pair that would not resets
+  the count), for m in CONFIRM;
 * goal pay: the steps that would pay `g` (the stage at the goal, the pair labelled goal, and with a gate
   ψ̂_n(o') ≥ τ_{n−1}) against the state labeller's goal steps.
+
+Then, for the gate of the first quantile, every *false advance*: a step where that rule moves the stage
+past the state labeller's running maximum, with the stage it leaves, the state labeller's label of the
+pair and ψ̂ of the pair's second frame at the stage it leaves, so that what moves a wrong stage is seen.
 
 Usage: PYTHONPATH=src python results/image-gate/offline.py OUT.md GATES.json RUN_DIR...
 """
@@ -43,14 +50,19 @@ from clipmotion.vision.progress import advance_stage  # noqa: E402
 
 EPISODES, STEPS = 5, 500
 TAUS = (0.3, 0.5, 0.7)
+CONFIRM = (2, 3, 5)
 
 
-def stages(labels: np.ndarray, psi_next: np.ndarray, tau: np.ndarray | None, n: int) -> np.ndarray:
+def stages(labels: np.ndarray, psi_next: np.ndarray, tau: np.ndarray | None, n: int, confirm: int = 1) -> np.ndarray:
     """The stage after each pair: one stage at a time, gated by ψ̂_k(o') ≥ τ_k (None: no gate), by the
-    reward's own rule (:func:`clipmotion.vision.progress.advance_stage`)."""
-    k, out = 0, np.empty(len(labels), dtype=np.int64)
+    reward's own rule (:func:`clipmotion.vision.progress.advance_stage`); with ``confirm`` m > 1, only
+    on the m-th pair in a row that the rule would move the stage on."""
+    k, run, out = 0, 0, np.empty(len(labels), dtype=np.int64)
     for t, label in enumerate(labels):
-        k = advance_stage(k, int(label), "next", psi_next[t], None if tau is None else list(tau))
+        moves = advance_stage(k, int(label), "next", psi_next[t], None if tau is None else list(tau)) > k
+        run = run + 1 if moves else 0
+        if run >= confirm:
+            k, run = k + 1, 0
         out[t] = k
     return out
 
@@ -58,6 +70,8 @@ def stages(labels: np.ndarray, psi_next: np.ndarray, tau: np.ndarray | None, n: 
 def episodes_of_run(run_dir: Path, reward, task):
     run = RunDir.open(run_dir)
     cfg = TrainConfig.from_dict(run.read_config())
+    if cfg.reward_options.get("refresh_steps", 20 if "refresh_every" in cfg.reward_options else 0):
+        raise SystemExit(f"{run_dir}: its run fine-tuned its model (refresh_steps > 0); this replays one fixed model")
     agent_state, state = load_checkpoint(run.resolve_checkpoint(None))
     agent = DDPGAgent(task.obs_dim + reward.stage_dim, ACTION_DIM, cfg.agent, seed=cfg.seed)
     agent.load_state_dict(agent_state)
@@ -82,19 +96,25 @@ def heldout_episodes(task):
         yield data.states[rows], data.frames[rows], None
 
 
-def measure(source, reward, task, labeller, rules: dict) -> dict:
+def measure(source, reward, task, labeller, rules: dict, traced: str) -> dict:
+    """Per rule (name -> (τ or None, confirm)): same/ahead/behind step counts and goal pay; for rule
+    ``traced``, every false advance as (stage left, state label, ψ̂_k(o'))."""
     n = task.n
     sums = {name: np.zeros(3) for name in rules}
     goal_paid = {name: np.zeros(2) for name in rules}  # (paid steps, of which state says goal)
-    state_goal, total, success = 0, 0, []
+    state_goal, total, success, false_advances = 0, 0, [], []
     for raw, frames, ok in source:
         labels = labeller.labels(raw[:-1], raw[1:])
         state_stage = np.maximum.accumulate(labels)
         sims = reward.classifier.similarities(frames[:-1], frames[1:], batch_size=256, precision=reward.precision)
         image = reward._labels(sims)
         psi = reward._psi_values(frames)[1:]
-        for name, tau in rules.items():
-            st = stages(image, psi, tau, n)
+        for name, (tau, confirm) in rules.items():
+            st = stages(image, psi, tau, n, confirm)
+            if name == traced:
+                before = np.concatenate([[0], st[:-1]])
+                for t in np.flatnonzero((st > before) & (st > state_stage)):
+                    false_advances.append((int(before[t]), int(labels[t]), float(psi[t, before[t]])))
             sums[name] += [(st == state_stage).sum(), (st > state_stage).sum(), (st < state_stage).sum()]
             paid = (st == n) & (image == n)
             if tau is not None:
@@ -103,7 +123,22 @@ def measure(source, reward, task, labeller, rules: dict) -> dict:
         state_goal += int((labels == n).sum())
         total += len(labels)
         success.append(ok)
-    return {"sums": sums, "goal": goal_paid, "state_goal": state_goal, "total": total, "success": success}
+    return {"sums": sums, "goal": goal_paid, "state_goal": state_goal, "total": total, "success": success,
+            "false_advances": false_advances}  # fmt: skip
+
+
+def false_advance_lines(name: str, m: dict, task) -> list[str]:
+    """One row per stage left: how many false advances, what the state labeller called those pairs, ψ̂ there."""
+    names = ["unwanted", *(mo.kind for mo in task.motions), "goal"]
+    out = []
+    for k in sorted({f[0] for f in m["false_advances"]}):
+        rows = [f for f in m["false_advances"] if f[0] == k]
+        called = np.bincount([f[1] for f in rows], minlength=task.n + 1)
+        said = ", ".join(f"{names[i]} {c}" for i, c in enumerate(called) if c)
+        psi = np.array([f[2] for f in rows])
+        out.append(f"| {name} | {k} → {k + 1} ({names[k + 1]}) | {len(rows)} | {said} | "
+                   f"{np.median(psi):.3f} [{psi.min():.3f}, {psi.max():.3f}] |")  # fmt: skip
+    return out or [f"| {name} | – | 0 | | |"]
 
 
 def lines_for(name: str, m: dict) -> list[str]:
@@ -128,9 +163,13 @@ def main() -> None:
     options = {k: v for k, v in cfg.reward_options.items() if not k.startswith("refresh_")}
     reward = build_reward(cfg.reward, task, options)
     labeller = MotionLabeller(task)
-    rules = {"next": None}
-    rules |= {f"gate τ = {tau:.1f} every stage": np.full(task.n, tau) for tau in TAUS}
-    rules |= {f"gate q = {g['quantile']}: τ = {g['thresholds']}": np.asarray(g["thresholds"]) for g in gates["gates"]}
+    rules = {"next": (None, 1)}
+    rules |= {f"gate τ = {tau:.1f} every stage": (np.full(task.n, tau), 1) for tau in TAUS}
+    for g in gates["gates"]:
+        rules[f"gate q = {g['quantile']}: τ = {g['thresholds']}"] = (np.asarray(g["thresholds"]), 1)
+    first = gates["gates"][0]
+    traced = f"gate q = {first['quantile']}: τ = {first['thresholds']}"
+    rules |= {f"gate q = {first['quantile']}, {m} in a row": (np.asarray(first["thresholds"]), m) for m in CONFIRM}
     lines = [
         "# Would a ψ̂ gate keep the image stage with the state stage? (`results/image-gate/offline.py`)",
         "",
@@ -148,12 +187,26 @@ def main() -> None:
     ]
     sources = [(r.as_posix().split("results/", 1)[-1], episodes_of_run(r, reward, task)) for r in runs]
     sources.append((f"held-out agents ({task.name})", heldout_episodes(task)))
+    false_lines = []
     for name, source in sources:
-        m = measure(source, reward, task, labeller, rules)
+        m = measure(source, reward, task, labeller, rules, traced)
         if m["success"] and m["success"][0] is not None:
             name = f"{name} (success {sum(m['success'])}/{len(m['success'])})"
         lines += lines_for(name, m)
+        false_lines += false_advance_lines(name, m, task)
         print("\n".join(lines[-len(m["sums"]) :]), flush=True)
+    lines += [
+        "",
+        f"## What moves a wrong stage: the false advances of `{traced}`",
+        "",
+        "A false advance: a step where the rule moves the stage past the state labeller's running maximum. "
+        "*State labeller said*: its label of those pairs; ψ̂: of the pair's second frame at the stage left "
+        "(median [min, max]).",
+        "",
+        "| episodes | stage move | false advances | state labeller said | ψ̂_k(o') |",
+        "|---|---|---|---|---|",
+        *false_lines,
+    ]
     atomic_write(out, "\n".join(lines) + "\n")
     print(f"wrote {out}")
 
