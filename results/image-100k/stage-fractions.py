@@ -87,7 +87,8 @@ def main() -> None:
         "",
         f"Each run's final checkpoint, {EPISODES} episodes × {STEPS} steps (seeds 0–{EPISODES - 1}), the stage "
         "from its image model as in training and evaluation; steps labelled by the state labeller. The image "
-        "model is RANDOMLY INITIALISED and trained here (`results/vision-agents`).",
+        "model is RANDOMLY INITIALISED and trained here (`results/vision-agents`); a run that fine-tuned it on "
+        "its own transitions (`refresh_steps > 0`) is run with the weights its checkpoint saved (`reward-0.pt`).",
         "*Image stage vs state stage*: fractions of the steps where the stage the agent observed (from the image "
         "model's labels, by the run's *advance* rule: `any`, the running maximum; `next`, one stage at a time; "
         "with a gate, only where ψ̂ agrees) "
