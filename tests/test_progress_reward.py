@@ -93,7 +93,15 @@ def random_scene_states(task_name: str, rng: np.random.Generator, length: int) -
 
 @pytest.mark.parametrize(
     "options",
-    [{}, {"grip_gated": True}, {"grasp_closing": False}, {"reach_open": True}, {"stage_pay": 1.0}, {"held_pay": 1.0}],
+    [
+        {},
+        {"grip_gated": True},
+        {"grasp_closing": False},
+        {"reach_open": True},
+        {"stage_pay": 1.0},
+        {"held_pay": 1.0},
+        {"grasp_pay": 1.0},
+    ],  # fmt: skip
 )
 @pytest.mark.parametrize("task_name", PAPER_TASKS)
 def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_name: str, options: dict) -> None:
@@ -112,7 +120,8 @@ def test_a_loop_of_states_sums_to_its_goal_rewards_and_never_beats_staying(task_
         stay = Transitions(np.repeat(states[:1], length, 0), np.repeat(states[:1], length, 0))
         goal_steps = task.goal.holds(task.scene(raw[1:]))
         held = exact.held_pay * stage / task.n if exact.held_from is not None and stage >= exact.held_from else 0.0
-        per_step = exact.goal_reward * goal_steps + exact.stage_pay * stage / task.n + held  # same every step
+        capped = exact.grasp_pay * min(stage, exact.held_from) / task.n if exact.held_from is not None else 0.0
+        per_step = exact.goal_reward * goal_steps + exact.stage_pay * stage / task.n + held + capped  # every step
         shaping = exact.rewards(loop).astype(np.float64) - per_step
         assert abs(shaping.sum()) < 1e-5  # γ = 1: the shaping part telescopes to exactly 0
         if not goal_steps.any():
@@ -235,6 +244,26 @@ def test_held_pay_pays_the_stages_from_the_grasp_on_and_leaves_tasks_without_a_g
                                       ProgressReward(other).rewards(probe_batch))  # fmt: skip
     with pytest.raises(ValueError, match="'held_pay' must be a finite number >= 0.0"):
         ProgressReward(task, held_pay=-0.5)
+
+
+def test_grasp_pay_pays_the_stage_up_to_the_grasp_and_leaves_tasks_without_a_grasp_alone() -> None:
+    task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
+    plain, capped = ProgressReward(task), ProgressReward(task, grasp_pay=option_value("1.0"))
+    rng = np.random.default_rng(4)
+    raw = random_scene_states("pick-place-v3", rng, 2 * (task.n + 1))
+    stages = np.repeat(np.arange(task.n + 1), 2)  # each stage on both ends of one transition
+    aug = capped.tracker.augment(raw, stages)
+    batch = Transitions(aug[0::2], aug[1::2])
+    # stages 0..4 pay 0, 1/4, then 1/2 from the grasp (stage 2) on: the move and goal stages no more than it
+    np.testing.assert_allclose(capped.rewards(batch) - plain.rewards(batch), [0, 0.25, 0.5, 0.5, 0.5], atol=1e-6)
+    for task_name, probe in (("drawer-open-v3", hook_and_back_off), ("plate-slide-side-v3", reach_and_retreat)):
+        states = episode(task_name, probe)
+        probe_batch = Transitions(states[:-1], states[1:])
+        other = load_task(task_name)  # no grasp in the sequence: plain motion-progress to the bit
+        np.testing.assert_array_equal(ProgressReward(other, grasp_pay=1.0).rewards(probe_batch),
+                                      ProgressReward(other).rewards(probe_batch))  # fmt: skip
+    with pytest.raises(ValueError, match="'grasp_pay' must be a finite number >= 0.0"):
+        ProgressReward(task, grasp_pay=-1.0)
 
 
 def test_reach_open_pays_an_open_gripper_while_reaching_and_only_before_a_grasp() -> None:

@@ -24,7 +24,8 @@ The reward, for a task with motions ``1..n-1`` and the goal state ``n``:
   again (the drawer rolls back) loses potential and regains it by going back;
 * **reward** ``r = g · [label = n] + γ · Φ(s', k') − Φ(s, k)`` (+ ``p · k' / n`` with the
   ``stage_pay`` option, off by default: a per-step pay for the stage reached; ``+ h · k' / n``
-  with ``held_pay``, the same pay on the stages from the first grasp on only).
+  with ``held_pay``, the same pay on the stages from the first grasp on only; ``+ q · min(k', g) / n``
+  with ``grasp_pay``, the same pay capped at the first grasp's stage ``g``).
 
 What follows from it:
 
@@ -180,7 +181,7 @@ class ProgressReward:
     Options: ``discount`` γ of the shaping (1 by default, see below), ``goal_reward`` g
     paid on every goal step, ``stage_value`` w of one stage, ``scale`` σ (metres) of
     the closeness ``exp(−d/σ)``, ``grip_gated`` (false by default), ``grasp_closing``
-    (true by default), ``reach_open`` (false by default), ``stage_pay`` p and ``held_pay`` h
+    (true by default), ``reach_open`` (false by default), ``stage_pay`` p, ``held_pay`` h and ``grasp_pay`` q
     (0 by default).
 
     ``stage_pay``: every step also pays ``p · k' / n``, the stage reached after it as a
@@ -215,6 +216,20 @@ class ProgressReward:
     solves, reaches 80% at 260K; seed 0, which plain and ``stage_pay`` solve, ends at 0.0 —
     it grasps and moves the puck within 20 steps, then lets it go and lingers at the goal-next
     stage, whose every step pays ``3/4``. Off by default.
+
+    ``grasp_pay``: ``stage_pay``'s pay capped at the first grasp, ``q · min(k', g) / n`` a step
+    (pick-place: ``q/4`` after reach, ``q/2`` from the grasp on, the goal included); a task without a
+    grasp gets nothing, its reward is plain motion-progress to the bit. Why: on pick-place seeds
+    3–5 ``stage_pay=1`` failed where it had solved seeds 0–2 (``results/stage-pay-500k``), and its
+    failing agents *grasp* (12 of 15 probe episodes reach the move stage, where plain
+    motion-progress's failing seeds never grasp) and then linger one stage short of the goal,
+    whose every step pays ``3/4``. So the per-step pay does two things: reaching the grasp one
+    step sooner is worth ``q/n`` on every step left (what gets the agents to grasp), and after the
+    grasp each further stage pays more per step wherever the puck is (what holds them short of
+    the goal). Capped at the grasp, the first stays and the second goes: from the grasp on the
+    pay is one constant, so what the agent does after it is paid as plain motion-progress pays
+    it. A pay of the stage alone, so a loop of states pays what staying put at its stage pays.
+    Off by default.
 
     ``grip_gated``: the grasp and object motions' ψ (and, after a last object motion, the
     goal-next stage's) become ``c_grip · (½ + ½·term)`` instead of ``½·c_grip + ½·term``,
@@ -293,10 +308,12 @@ class ProgressReward:
         stage_pay: float = 0.0,
         held_pay: float = 0.0,
         regrasp: bool = False,
+        grasp_pay: float = 0.0,
     ) -> None:
         for key, value, low in (("discount", discount, 0.0), ("goal_reward", goal_reward, 0.0),
                                 ("stage_value", stage_value, 0.0), ("scale", scale, 1e-9),
-                                ("stage_pay", stage_pay, 0.0), ("held_pay", held_pay, 0.0)):  # fmt: skip
+                                ("stage_pay", stage_pay, 0.0), ("held_pay", held_pay, 0.0),
+                                ("grasp_pay", grasp_pay, 0.0)):  # fmt: skip
             if not isinstance(value, int | float) or isinstance(value, bool) or not np.isfinite(value) or value < low:
                 raise ValueError(f"motion-progress option {key!r} must be a finite number >= {low}, got {value!r}")
         if discount > 1:
@@ -311,10 +328,11 @@ class ProgressReward:
         self.labeller = self.tracker.labeller
         self.discount, self.goal_reward = float(discount), float(goal_reward)
         self.stage_value, self.scale = float(stage_value), float(scale)
-        self.stage_pay, self.held_pay = float(stage_pay), float(held_pay)
+        self.stage_pay, self.held_pay, self.grasp_pay = float(stage_pay), float(held_pay), float(grasp_pay)
         grasps = [k + 1 for k, m in enumerate(task.motions) if m.kind == "grasp"]
         self.held_from = grasps[0] if grasps else None
-        """The first stage that ``held_pay`` pays (the first grasp's label); None without a grasp."""
+        """The first stage that ``held_pay`` pays and the one ``grasp_pay`` stops at (the first grasp's
+        label); None without a grasp."""
         self.grip_gated, self.grasp_closing, self.reach_open = grip_gated, grasp_closing, reach_open
         self._open_reaches = _reaches_before_a_grasp(task.motions) if reach_open else frozenset()
         """Stages whose ψ counts the gripper's openness (``reach_open``)."""
@@ -386,6 +404,8 @@ class ProgressReward:
             reward = reward + self.stage_pay * next_stage / self.task.n
         if self.held_pay and self.held_from is not None:
             reward = reward + self.held_pay * np.where(next_stage >= self.held_from, next_stage, 0) / self.task.n
+        if self.grasp_pay and self.held_from is not None:
+            reward = reward + self.grasp_pay * np.minimum(next_stage, self.held_from) / self.task.n
         return reward.astype(np.float32)
 
 
