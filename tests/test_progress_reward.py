@@ -222,6 +222,18 @@ def test_stage_pay_pays_the_stage_every_step_and_a_farming_loop_no_more_than_sta
         ProgressReward(task, stage_pay=-1.0)
 
 
+def assert_plain_without_a_grasp(**option) -> None:
+    """On tasks without a grasp (drawer-open, plate-slide-side) the grasp-bound ``option`` changes nothing:
+    their scripted probes earn plain motion-progress's rewards to the bit."""
+    for task_name, probe in (("drawer-open-v3", hook_and_back_off), ("plate-slide-side-v3", reach_and_retreat)):
+        other = load_task(task_name)
+        assert ProgressReward(other, **option).held_from is None  # no grasp in the sequence
+        states = episode(task_name, probe)
+        probe_batch = Transitions(states[:-1], states[1:])
+        np.testing.assert_array_equal(ProgressReward(other, **option).rewards(probe_batch),
+                                      ProgressReward(other).rewards(probe_batch))  # fmt: skip
+
+
 def test_held_pay_pays_the_stages_from_the_grasp_on_and_leaves_tasks_without_a_grasp_alone() -> None:
     task = load_task("pick-place-v3")  # reach, grasp, move the puck to the goal; n = 4
     plain, held = ProgressReward(task), ProgressReward(task, held_pay=option_value("1.0"))
@@ -235,13 +247,7 @@ def test_held_pay_pays_the_stages_from_the_grasp_on_and_leaves_tasks_without_a_g
     # the stage pay pays stages 1.. alike; held_pay is the same pay from the grasp on
     paid = ProgressReward(task, stage_pay=1.0)
     np.testing.assert_allclose(paid.rewards(batch) - held.rewards(batch), [0, 0.25, 0, 0, 0], atol=1e-6)
-    for task_name, probe in (("drawer-open-v3", hook_and_back_off), ("plate-slide-side-v3", reach_and_retreat)):
-        other = load_task(task_name)
-        assert ProgressReward(other, held_pay=1.0).held_from is None  # no grasp in the sequence
-        states = episode(task_name, probe)
-        probe_batch = Transitions(states[:-1], states[1:])
-        np.testing.assert_array_equal(ProgressReward(other, held_pay=1.0).rewards(probe_batch),
-                                      ProgressReward(other).rewards(probe_batch))  # fmt: skip
+    assert_plain_without_a_grasp(held_pay=1.0)
     with pytest.raises(ValueError, match="'held_pay' must be a finite number >= 0.0"):
         ProgressReward(task, held_pay=-0.5)
 
@@ -256,12 +262,7 @@ def test_grasp_pay_pays_the_stage_up_to_the_grasp_and_leaves_tasks_without_a_gra
     batch = Transitions(aug[0::2], aug[1::2])
     # stages 0..4 pay 0, 1/4, then 1/2 from the grasp (stage 2) on: the move and goal stages no more than it
     np.testing.assert_allclose(capped.rewards(batch) - plain.rewards(batch), [0, 0.25, 0.5, 0.5, 0.5], atol=1e-6)
-    for task_name, probe in (("drawer-open-v3", hook_and_back_off), ("plate-slide-side-v3", reach_and_retreat)):
-        states = episode(task_name, probe)
-        probe_batch = Transitions(states[:-1], states[1:])
-        other = load_task(task_name)  # no grasp in the sequence: plain motion-progress to the bit
-        np.testing.assert_array_equal(ProgressReward(other, grasp_pay=1.0).rewards(probe_batch),
-                                      ProgressReward(other).rewards(probe_batch))  # fmt: skip
+    assert_plain_without_a_grasp(grasp_pay=1.0)
     with pytest.raises(ValueError, match="'grasp_pay' must be a finite number >= 0.0"):
         ProgressReward(task, grasp_pay=-1.0)
 

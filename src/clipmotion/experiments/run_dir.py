@@ -74,6 +74,14 @@ def read_checkpoint_file(path: Path, read: Callable[[Path], T]) -> T:
         raise CheckpointError(f"{path}: damaged, cannot be read ({type(e).__name__}: {detail})") from e
 
 
+def load_reward_state(path: Path) -> dict[str, Any]:
+    """One ``reward-<worker>.pt``: the refresh state of an image reward (read with ``weights_only``)."""
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: holds a {type(state).__name__}, not a refresh state")
+    return state
+
+
 def load_refreshed_weights(model: Any, checkpoint: Path) -> None:
     """Give an image reward that fine-tunes itself in training (``refresh_steps > 0``) the weights its
     sampler scored with when ``checkpoint`` was written (worker 0's ``reward-0.pt``), in place of the
@@ -82,8 +90,8 @@ def load_refreshed_weights(model: Any, checkpoint: Path) -> None:
     if not getattr(model, "fine_tunes", False):
         return
     file = Path(checkpoint) / REWARD_STATE.format(worker=0)
-    state = read_checkpoint_file(file, lambda p: torch.load(p, map_location="cpu", weights_only=True))
-    if not isinstance(state, dict) or not isinstance(state.get("model"), dict):
+    state = read_checkpoint_file(file, load_reward_state)
+    if not isinstance(state.get("model"), dict):
         raise CheckpointError(f"{file}: holds no fine-tuned model weights (a refresh state with 'model')")
     model.load_model_state(state["model"])
 

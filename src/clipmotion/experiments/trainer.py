@@ -39,6 +39,7 @@ from clipmotion.experiments.run_dir import (
     RunDir,
     load_checkpoint,
     load_refreshed_weights,
+    load_reward_state,
     read_checkpoint_file,
 )
 from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
@@ -235,15 +236,8 @@ class LoadedCheckpoint(NamedTuple):
             worker = file.stem.removeprefix("reward-")
             if not worker.isdigit():
                 continue
-            rewards[int(worker)] = read_checkpoint_file(file, _load_reward_state)
+            rewards[int(worker)] = read_checkpoint_file(file, load_reward_state)
         return cls(path, agent_state, state, buffer, rewards)
-
-
-def _load_reward_state(path: Path) -> dict[str, Any]:
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(state, dict):
-        raise CheckpointError(f"{path}: holds a {type(state).__name__}, not a refresh state")
-    return state
 
 
 def newest_loadable_checkpoint(run: RunDir) -> LoadedCheckpoint | None:
