@@ -786,6 +786,55 @@ def test_a_refreshed_image_stage_is_evaluated_with_the_samplers_fine_tuned_model
         evaluate_checkpoint(tmp_path / "run")
 
 
+def test_a_refreshed_image_stage_trains_on_ray_as_in_process(trained, tmp_path):
+    """The Ray backend runs the same Worker in an actor process: its fine-tuned stage model must reach
+    the evaluator (``RaySampler.get_reward_model_state``) and the checkpoint as the in-process one does,
+    and the two backends train alike."""
+    ray = pytest.importorskip("ray")
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.trainer import TrainConfig, Trainer, evaluate_checkpoint
+    from test_train_loop import rows_without_time
+
+    path, _, _ = trained
+    original = load_model(path, task=TASK).model.state_dict()
+    options = {"model": str(path), "refresh_every": 50, "refresh_steps": 5, "refresh_batch_size": 16,
+               "refresh_lr": 1e-3}  # fmt: skip
+    results = {}
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        for backend in ("ray", "inprocess"):
+            cfg = TrainConfig(task=TASK.name, reward="motion-image-progress", reward_options=options, backend=backend,
+                              steps=150, episode_steps=50, updates_per_episode=2, warmup_samples=50, batch_size=32,
+                              eval_every=150, eval_episodes=1, eval_horizon=30, eval_early_steps=10, torch_threads=1,
+                              agent=DDPGConfig(hidden_dim=16, feature_dim=8))  # fmt: skip
+            trainer = Trainer.create(cfg, tmp_path / backend)
+            try:
+                assert trainer.syncs_stage_model
+                rows = trainer.train()
+                tuned = trainer.sampler.get_reward_model_state()  # from the Ray actor, for "ray"
+                evaluated = trainer.reward_model.model_state()
+                results[backend] = rows, tuned, trainer.buffer.reward[: trainer.samples].copy()
+            finally:
+                trainer.close()
+            assert any(not torch.equal(tuned[k], original[k]) for k in original)  # the worker fine-tuned it
+            assert all(torch.equal(evaluated[k], tuned[k]) for k in tuned)  # and the evaluator scored with that
+            again = evaluate_checkpoint(tmp_path / backend)
+            assert again["success_rate"] == rows[-1]["success_rate"]
+            assert again["env_return"] == pytest.approx(rows[-1]["env_return"])
+    finally:
+        ray.shutdown()
+    (ray_rows, ray_tuned, ray_rewards), (local_rows, local_tuned, local_rewards) = results["ray"], results["inprocess"]
+    assert len(ray_rewards) == len(local_rewards) == 150
+    np.testing.assert_allclose(ray_rewards, local_rewards, rtol=1e-5, atol=1e-6)
+    for k in local_tuned:
+        torch.testing.assert_close(ray_tuned[k], local_tuned[k])
+    assert [r["samples"] for r in ray_rows] == [r["samples"] for r in local_rows] == [0, 150]
+    for ray_row, local_row in zip(rows_without_time(ray_rows), rows_without_time(local_rows), strict=True):
+        assert ray_row.keys() == local_row.keys()
+        for key, value in local_row.items():
+            assert ray_row[key] == (pytest.approx(value) if isinstance(value, float) else value), key
+
+
 def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(trained, tmp_path):
     """A tiny run: the agent observes the image stage in training and in evaluation, the buffer keeps
     it, `evaluate` re-runs a checkpoint with the model's stage, and so does the run as an agent policy."""
