@@ -197,3 +197,19 @@ def test_per_run_sections_are_kept_where_the_checkpoints_are_gone(tmp_path, caps
     sections.write(out, ["# head", ""], body)
     assert out.read_text() == f"# head\n\n## {gone} (trained on default)\n\nkept\n\n## {fresh} (new)\n\nnew\n\n"
     assert f"{never} has no checkpoints and no section yet: left out" in capsys.readouterr().err
+
+
+def test_pick_place_seed_table_is_regenerated_from_committed_trials():
+    """results/pick-place-seeds.md (quoted by results/README.md and issue 12's notes) comes from the
+    committed config.json + metrics.csv files, every variant's trials seed by seed."""
+    import importlib.util
+
+    assert "results/pick-place-seeds.md" in git_files(REPO, "results")
+    spec = importlib.util.spec_from_file_location("results_seed_table", REPO / "results" / "seed-table.py")
+    seed_table = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(seed_table)
+    text = seed_table.table(REPO, "pick-place-v3")
+    assert text == (REPO / "results" / "pick-place-seeds.md").read_text()
+    rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in tables(text)[2:]}
+    assert rows["motion-progress"][1:7] == ["1.0", "0.9", "0.1", "0.4", "0.0", "1.0"]  # grid-500k, six seeds
+    assert "default" in rows and not any("/baseline" in r[-1] for r in rows.values())
