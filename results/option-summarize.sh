@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The report of a folder of trials with one option (OUT/runs, made by option-trial.sh) next to
-# copies (config.json + metrics.csv) of results/grid-500k's trials without it, of the same tasks,
+# copies (config.json + metrics.csv) of results/grid-500k's committed trials without it, of the same tasks,
 # rewards (those in OUT/runs, and default), agent and seeds, split by the option's FIELD
 # (reward_options.KEY or agent.KEY); then what every final agent of OUT/runs does (motion
 # fractions, stage traces and the forced-close probe, from the trials' git-ignored checkpoints; a run
@@ -15,7 +15,8 @@ CM=${CLIPMOTION:-.venv/bin/clipmotion}
 PY=${PYTHON:-.venv/bin/python}
 for task in $(ls "$OUT/runs"); do
   for reward in $( (ls "$OUT/runs/$task"; echo default) | sort -u); do
-    for run in results/grid-500k/runs/$task/$reward/seed*; do
+    # committed trials only: a grid trial still running beside this has a metrics.csv too
+    for run in $(git ls-files "results/grid-500k/runs/$task/$reward/seed*/metrics.csv" | xargs -r -n1 dirname); do
       to=$OUT/baseline/runs/$task/$reward/$(basename "$run")
       mkdir -p "$to" && cp "$run/config.json" "$run/metrics.csv" "$to/"
     done
