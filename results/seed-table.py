@@ -21,6 +21,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from clipmotion.files import atomic_write
+
 PROTOCOL = {"episode_steps": 100, "updates_per_episode": 25, "warmup_samples": 5000, "buffer_size": 100000,
             "eval_every": 10000, "eval_episodes": 10, "eval_horizon": 500, "counterfactual_stages": False}  # fmt: skip
 """The 500K grid's trial settings (results/option-trial.sh); a trial with any other is left out."""
@@ -137,10 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--min-samples", type=int, default=250000)
     args = parser.parse_args(argv)
     root = Path(__file__).resolve().parents[1]
-    text = table(root, args.task, args.min_samples)
-    tmp = args.out.with_name(args.out.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(args.out)
+    atomic_write(args.out, table(root, args.task, args.min_samples))
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 

@@ -150,8 +150,6 @@ def test_the_mechanism_fails_without_committed_runs_or_command(fixture_repo, tmp
 def committed_script_inputs(folder: str, suffix: str, script: str, tmp: Path):
     """A results script's module and a copy of the committed files under ``folder`` ending in
     ``suffix`` (its inputs: only what is committed), laid out under ``tmp`` as in ``folder``."""
-    import importlib.util
-
     files = git_files(REPO, folder)
     inputs = [f for f in files if f.endswith(suffix)]
     assert f"{folder}/{script}" in files and inputs, f"no committed {script} or *{suffix} under {folder}"
@@ -159,7 +157,14 @@ def committed_script_inputs(folder: str, suffix: str, script: str, tmp: Path):
         dest = tmp / Path(f).relative_to(folder)
         dest.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(REPO / f, dest)
-    spec = importlib.util.spec_from_file_location(f"results_{Path(script).stem}", REPO / folder / script)
+    return results_script(f"{folder}/{script}")
+
+
+def results_script(path: str):
+    """The module of the results script at ``path`` (relative to the repository root)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"results_{Path(path).stem.replace('-', '_')}", REPO / path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -184,11 +189,7 @@ def test_image_refresh_table_is_regenerated_from_committed_refresh_logs(tmp_path
 def test_per_run_sections_are_kept_where_the_checkpoints_are_gone(tmp_path, capsys):
     """stage-trace.md and gripper-probe.md (results/sections.py): a run with checkpoints gets a new
     section, a run without them keeps its committed one, and a run with neither is left out."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("results_sections", REPO / "results" / "sections.py")
-    sections = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(sections)
+    sections = results_script("results/sections.py")
     fresh, gone, never = (tmp_path / name for name in ("fresh", "gone", "never"))
     (fresh / "checkpoints").mkdir(parents=True)
     out = tmp_path / "trace.md"
@@ -202,12 +203,8 @@ def test_per_run_sections_are_kept_where_the_checkpoints_are_gone(tmp_path, caps
 def test_pick_place_seed_table_is_regenerated_from_committed_trials():
     """results/pick-place-seeds.md (quoted by results/README.md and issue 12's notes) comes from the
     committed config.json + metrics.csv files, every variant's trials seed by seed."""
-    import importlib.util
-
     assert "results/pick-place-seeds.md" in git_files(REPO, "results")
-    spec = importlib.util.spec_from_file_location("results_seed_table", REPO / "results" / "seed-table.py")
-    seed_table = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(seed_table)
+    seed_table = results_script("results/seed-table.py")
     text = seed_table.table(REPO, "pick-place-v3")
     assert text == (REPO / "results" / "pick-place-seeds.md").read_text()
     rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in tables(text)[2:]}
