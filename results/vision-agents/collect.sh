@@ -19,7 +19,7 @@ set -euo pipefail
 CM=${1:-clipmotion}; shift || true
 TASKS=${*:-pick-place-v3 drawer-open-v3 plate-slide-side-v3 push-back-v3 button-press-v3 window-close-v3}
 P=${AGENT_RUNS:-results/progress-100k/n3/runs}   # rebuild.sh points this at its rebuilt trials
-F=results/fastpath-100k
+F=${FASTPATH:-results/fastpath-100k}   # rebuild.sh points this at its rebuilt trials too
 
 agents() {  # the training-set agents, and the held-out agents, of a task
   case $1 in
