@@ -7,14 +7,9 @@
 # Each trial's config.json + metrics.csv is committed as soon as it finishes.
 set -u
 VARIANT=$1; TASKS=$2; SEEDS=${3:-0}
-case $VARIANT in
-  fp32) FAST='"precision": "fp32", "compile": false' ;;
-  bf16-compiled) FAST='"precision": "bf16", "compile": true' ;;
-  *) echo "unknown variant $VARIANT (fp32, bf16-compiled)" >&2; exit 2 ;;
-esac
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 OUT=results/fastpath-100k/$VARIANT
-T="{\"updates_per_episode\": 25, \"warmup_samples\": 5000, \"eval_episodes\": 10, \"agent\": {\"hidden_dim\": 128, \"std_decay_samples\": 100000, \"n_step\": 3, $FAST}}"
+T=$("$ROOT/results/fastpath-100k/train-config.sh" "$VARIANT") || exit 2   # an unknown variant
 CM=${CLIPMOTION:-$ROOT/.venv/bin/clipmotion}
 for seed in $SEEDS; do
   for task in $TASKS; do

@@ -38,9 +38,7 @@ case $TASK in
   button-press-v3|window-close-v3)
     for v in "fp32 0" "fp32 1" "fp32 2" "bf16-compiled 0" "bf16-compiled 2"; do
       set -- $v
-      fast='"precision": "fp32", "compile": false'
-      [ "$1" = bf16-compiled ] && fast='"precision": "bf16", "compile": true'
-      T="{\"updates_per_episode\": 25, \"warmup_samples\": 5000, \"eval_episodes\": 10, \"agent\": {\"hidden_dim\": 128, \"std_decay_samples\": 100000, \"n_step\": 3, $fast}}"
+      T=$(results/fastpath-100k/train-config.sh "$1")  # the committed trials' own --train
       c=results/fastpath-100k/$1/runs/$TASK/motion-state/seed$2
       trials+=("$c|$SCRATCH/fastpath-100k/$1/runs/$TASK/motion-state/seed$2|$SCRATCH/fastpath-100k/$1|motion-state|$2|$T")
     done ;;
