@@ -21,22 +21,11 @@ TASKS=${*:-pick-place-v3 drawer-open-v3 plate-slide-side-v3 push-back-v3 button-
 P=${AGENT_RUNS:-results/progress-100k/n3/runs}   # rebuild.sh points this at its rebuilt trials
 F=${FASTPATH:-results/fastpath-100k}   # rebuild.sh points this at its rebuilt trials too
 
-agents() {  # the training-set agents, and the held-out agents, of a task
-  case $1 in
-    button-press-v3|window-close-v3)
-      TRAIN="$F/fp32/runs/$1/motion-state/seed0 $F/fp32/runs/$1/motion-state/seed1 $F/bf16-compiled/runs/$1/motion-state/seed0"
-      HELD="$F/fp32/runs/$1/motion-state/seed2 $F/bf16-compiled/runs/$1/motion-state/seed2" ;;
-    *)
-      TRAIN="" HELD=""
-      for r in default motion-progress motion-state; do
-        for s in 0 1; do if [ -d "$P/$1/$r/seed$s" ]; then TRAIN="$TRAIN $P/$1/$r/seed$s"; fi; done
-        if [ -d "$P/$1/$r/seed2" ]; then HELD="$HELD $P/$1/$r/seed2"; fi
-      done ;;
-  esac
-}
+source results/vision-agents/recipe-agents.sh   # recipe_agents TASK: TRAIN and HELD
 
 for task in $TASKS; do
-  agents "$task"
+  recipe_agents "$task" || { echo "collect.sh: $task has no recipe agents; one of" \
+    "pick-place-v3 drawer-open-v3 plate-slide-side-v3 push-back-v3 button-press-v3 window-close-v3" >&2; exit 2; }
   n=$(echo $TRAIN | wc -w)
   w=$(python3 -c "print(round(0.5 / (2 * $n), 4))")
   mix="expert=0.2,noisy=0.2,random=0.1"

@@ -21,31 +21,34 @@
 #      which motion-image-progress's potential-next and gate-next arms read; POTENTIAL=0 skips it
 #      (the motion-image and zsrm arms of results/image-100k do not read it).
 #
-# Usage: [PRECISION=fp32] [POTENTIAL=0] bash results/vision-agents/rebuild.sh CLIPMOTION TASK [SCRATCH]
+# DRY_RUN=1 prints the agent trials (committed run|rebuilt run|grid out|reward|seed|--train) and stops.
+#
+# Usage: [PRECISION=fp32] [POTENTIAL=0] [DRY_RUN=1] bash results/vision-agents/rebuild.sh CLIPMOTION TASK [SCRATCH]
 set -euo pipefail
 CM=$1 TASK=$2 SCRATCH=${3:-/tmp/clipmotion-rebuild}
 export CM TASK SCRATCH
 trials=()   # "COMMITTED_RUN|REBUILT_RUN|GRID_OUT|REWARD|SEED|TRAIN_JSON", one per agent trial
-case $TASK in
-  drawer-open-v3|plate-slide-side-v3|pick-place-v3|push-back-v3)
-    T=$(results/progress-100k/train-config.sh 3)  # the committed trials' own --train
-    for r in default motion-progress motion-state; do
-      for s in 0 1 2; do
-        c=results/progress-100k/n3/runs/$TASK/$r/seed$s
-        [ -d "$c" ] && trials+=("$c|$SCRATCH/n3/runs/$TASK/$r/seed$s|$SCRATCH/n3|$r|$s|$T")
-      done
-    done ;;
-  button-press-v3|window-close-v3)
-    for v in "fp32 0" "fp32 1" "fp32 2" "bf16-compiled 0" "bf16-compiled 2"; do
-      set -- $v
-      T=$(results/fastpath-100k/train-config.sh "$1")  # the committed trials' own --train
-      c=results/fastpath-100k/$1/runs/$TASK/motion-state/seed$2
-      trials+=("$c|$SCRATCH/fastpath-100k/$1/runs/$TASK/motion-state/seed$2|$SCRATCH/fastpath-100k/$1|motion-state|$2|$T")
-    done ;;
-  *) echo "rebuild.sh: $TASK has no recipe agents; one of drawer-open-v3, plate-slide-side-v3," \
+source results/vision-agents/recipe-agents.sh   # recipe_agents TASK: TRAIN and HELD, collect.sh's agents
+P=results/progress-100k/n3/runs F=results/fastpath-100k   # where the committed trials are
+if ! recipe_agents "$TASK"; then
+  echo "rebuild.sh: $TASK has no recipe agents; one of drawer-open-v3, plate-slide-side-v3," \
        "pick-place-v3, push-back-v3 (results/progress-100k/n3), button-press-v3, window-close-v3" \
-       "(results/fastpath-100k)" >&2; exit 2 ;;
-esac
+       "(results/fastpath-100k)" >&2; exit 2
+fi
+for c in $TRAIN $HELD; do
+  s=${c##*/seed}
+  case $c in
+    $P/*)  # results/progress-100k/n3/runs/TASK/REWARD/seedS
+      r=${c#$P/$TASK/}; r=${r%%/*}
+      T=$(results/progress-100k/train-config.sh 3)   # the committed trials' own --train
+      trials+=("$c|$SCRATCH/n3/${c#results/progress-100k/n3/}|$SCRATCH/n3|$r|$s|$T") ;;
+    $F/*)  # results/fastpath-100k/VARIANT/runs/TASK/motion-state/seedS
+      v=${c#$F/}; v=${v%%/*}
+      T=$(results/fastpath-100k/train-config.sh "$v")   # the committed trials' own --train
+      trials+=("$c|$SCRATCH/fastpath-100k/${c#$F/}|$SCRATCH/fastpath-100k/$v|motion-state|$s|$T") ;;
+  esac
+done
+if [ "${DRY_RUN:-0}" = 1 ]; then printf '%s\n' "${trials[@]}"; exit 0; fi
 
 echo "== 1. ${#trials[@]} agent trials of $TASK into $SCRATCH"
 mkdir -p "$SCRATCH"
