@@ -575,6 +575,60 @@ def test_refresh_confidence_chooses_the_threshold_on_held_out_pairs_rescored_by_
         RefreshConfig(every=10, confidence="yes")
 
 
+def test_refresh_rehearsal_draws_a_share_of_each_batch_from_the_models_training_split(
+    trained, splits, data_dir, monkeypatch
+):
+    """``refresh_rehearse=S``: a share S of every fine-tuning batch comes, class-balanced, from the training
+    split of the dataset the model learnt from, so that a pool of agent pairs without some motion (on
+    button-press: no push, no goal) cannot make the model forget it; the rest comes from the pool."""
+    from types import SimpleNamespace
+
+    import clipmotion.vision.train as vision_train
+    from clipmotion.vision.refresh import RefreshConfig, rehearsal_set
+
+    path, _, _ = trained
+    train, val = splits
+    options = dict(model=str(path), refresh_every=100, refresh_steps=3, refresh_batch_size=8)
+    with pytest.raises(ValueError, match="the model's card does not say which dataset it was trained on"):
+        make_reward("motion-image", TASK, refresh_rehearse=0.5, **options)  # this card has no data dir
+    reward = make_reward("motion-image", TASK, refresh_rehearse=0.5, refresh_rehearse_data=str(data_dir), **options)
+    frames, targets = reward.refresher._rehearsal
+    o, o2 = train.pairs(np.arange(len(train)))  # the card's split (val_fraction 0.25), its validation episodes out
+    np.testing.assert_array_equal(frames, np.stack([o, o2], axis=1))
+    np.testing.assert_array_equal(targets, train.labels)
+
+    seen, real_step = [], vision_train.train_step
+
+    def spy(model, x, target, *args, **kwargs):
+        seen.append(target.numpy())
+        return real_step(model, x, target, *args, **kwargs)
+
+    monkeypatch.setattr(vision_train, "train_step", spy)
+    refresher = reward.refresher
+    refresher.labeller = SimpleNamespace(labels=lambda a, b: np.zeros(100, dtype=np.int64))  # a pool of unwanted only
+    w1, w2 = val.pairs(np.arange(100))
+    batch = Transitions(obs=np.zeros((100, 39)), next_obs=np.zeros((100, 39)), frames=w1, next_frames=w2)
+    refresher.observe(batch, reward.similarities(batch))  # one window: a refresh of 3 steps
+    assert len(seen) == 3 and all(len(y) == 8 for y in seen)
+    assert all((y[:4] == 0).all() for y in seen)  # half from the pool: unwanted only
+    rehearsed = np.concatenate([y[4:] for y in seen])
+    assert len(set(rehearsed.tolist())) > 1  # half from the training split, class-balanced: the motions too
+
+    zsrm_like = SimpleNamespace(task=TASK, targets=lambda y: (y == TASK.n).astype(np.int64),
+                                card=SimpleNamespace(training={"data": {"val_fraction": VAL, "split_seed": 0}},
+                                                     render=train.render, model=SimpleNamespace(frames=1)))  # fmt: skip
+    frames, targets = rehearsal_set(zsrm_like, str(data_dir))
+    np.testing.assert_array_equal(frames, o2[:, None])  # ZSRM rehearses the frame o' alone
+    np.testing.assert_array_equal(targets, (train.labels == TASK.n).astype(np.int64))
+    with pytest.raises(FileNotFoundError, match="refresh_rehearse: dataset folder /nowhere not found"):
+        rehearsal_set(zsrm_like, "/nowhere")
+    with pytest.raises(ValueError, match=r"refresh_rehearse must be a share in \[0, 1\), got 1.0"):
+        RefreshConfig(every=10, rehearse=1.0)
+    with pytest.raises(ValueError, match="refresh_rehearse_data is only read with refresh_rehearse > 0"):
+        RefreshConfig(every=10, rehearse_data="datasets/x")
+    assert make_reward("motion-image", TASK, **options).refresher._rehearsal is None  # off by default
+
+
 def test_refresh_options_are_checked():
     from clipmotion.vision.refresh import refresh_config
 

@@ -17,6 +17,12 @@ reward it gave against the state labeller's. ``steps=0`` only measures, which is
 "without refresh" arm of the comparison. The rows go to ``history`` and, with
 ``log=PATH``, to a CSV file.
 
+``rehearse=S`` draws a share ``S`` of every fine-tuning batch from the model's own training
+split instead of the pool (class-balanced there too). The pool holds only what the agent does
+now; fine-tuned on it alone, a model forgets the motions the agent has stopped showing (on
+button-press: no push and no goal pair in the pool at 100K, and the refreshed model's goal F1 on
+its own validation episodes fell from 0.98 to 0.03), and then never pays them again.
+
 With several sampler workers each worker refreshes its own copy of the model.
 
 :meth:`Refresher.state_dict` holds all a resumed run needs to go on refreshing as the
@@ -73,6 +79,15 @@ class RefreshConfig:
     threshold of :data:`~clipmotion.vision.metrics.CONFIDENCE_GRID` whose reward is closest to
     the state labeller's) on the window's held-out fifth, re-scored by the fine-tuned model
     (by the unchanged model with ``steps=0``, on the whole window)."""
+    rehearse: float = 0.0
+    """Share of every fine-tuning batch drawn (class-balanced) from the model's own training split
+    rather than from the pool, so that the motions the agent no longer shows are not forgotten
+    (0 = off, every pair from the pool). On button-press a refresh pool held no push and no goal
+    pair, and the model fine-tuned on it alone lost both (``results/image-100k/refresh-forgetting.md``)."""
+    rehearse_data: str | None = None
+    """The dataset folder rehearsed from; ``None``: the one the model's card says it was trained on
+    (``training.data.dir``). Its training split (the card's ``val_fraction`` and ``split_seed``) is
+    used, so the model's validation episodes stay held out."""
 
     def __post_init__(self) -> None:
         for name, low in (("every", 1), ("steps", 0), ("batch_size", 1), ("capacity", 1), ("seed", 0)):
@@ -83,6 +98,12 @@ class RefreshConfig:
             raise ValueError(f"refresh_lr must be a number > 0, got {self.lr!r}")
         if not isinstance(self.confidence, bool):
             raise ValueError(f"refresh_confidence must be true or false, got {self.confidence!r}")
+        if not isinstance(self.rehearse, int | float) or isinstance(self.rehearse, bool) or not 0 <= self.rehearse < 1:
+            raise ValueError(f"refresh_rehearse must be a share in [0, 1), got {self.rehearse!r}")
+        if self.rehearse_data is not None and not isinstance(self.rehearse_data, str):
+            raise ValueError(f"refresh_rehearse_data must be a dataset folder, got {self.rehearse_data!r}")
+        if self.rehearse_data is not None and not self.rehearse:
+            raise ValueError("refresh_rehearse_data is only read with refresh_rehearse > 0 (the share of each batch)")
 
 
 class Refresher:
@@ -116,6 +137,9 @@ class Refresher:
         self._samples = 0
         self._gen = torch.Generator().manual_seed(config.seed)
         self._opt: torch.optim.Optimizer | None = None
+        self._rehearsal: tuple[np.ndarray, np.ndarray] | None = None  # (pairs' frames (N, m, H, W, 3), targets)
+        if config.rehearse and config.steps:
+            self._rehearsal = rehearsal_set(classifier, config.rehearse_data)
 
     def observe(self, batch: Transitions, similarities: np.ndarray) -> None:
         """Record scored transitions (their state labels, frames and the model's similarities);
@@ -196,14 +220,25 @@ class Refresher:
         y_all = np.asarray(self._targets)
         counts = np.bincount(y_all, minlength=len(self.classifier.names)).astype(np.float64)
         weights = torch.from_numpy(1.0 / counts[y_all])  # class-balanced: the rare motions count
+        n_old = round(self.config.rehearse * self.config.batch_size) if self._rehearsal is not None else 0
+        n_pool = self.config.batch_size - n_old
+        if self._rehearsal is not None:
+            old_y = self._rehearsal[1]
+            old_counts = np.bincount(old_y, minlength=len(self.classifier.names)).astype(np.float64)
+            old_weights = torch.from_numpy(1.0 / np.maximum(old_counts, 1)[old_y])
         losses = []
         model.train()
         try:
             for _ in range(self.config.steps):
-                idx = torch.multinomial(weights, self.config.batch_size, replacement=True, generator=self._gen).numpy()
+                idx = torch.multinomial(weights, n_pool, replacement=True, generator=self._gen).numpy()
                 frames = np.stack([self._frames[i] for i in idx])  # (B, m, H, W, 3)
+                y = y_all[idx]
+                if self._rehearsal is not None:  # the rest of the batch from the model's own training split
+                    old_frames, old_y = self._rehearsal
+                    j = torch.multinomial(old_weights, n_old, replacement=True, generator=self._gen).numpy()
+                    frames, y = np.concatenate([frames, old_frames[j]]), np.concatenate([y, old_y[j]])
                 x = model.pixels(*_columns(frames))
-                target = torch.from_numpy(y_all[idx]).to(self.classifier.device)
+                target = torch.from_numpy(y).to(self.classifier.device)
                 loss, _ = train_step(model, x, target, tokens, opt, amp=False)
                 losses.append(loss)
         finally:
@@ -263,6 +298,34 @@ class Refresher:
         path = Path(self.config.log)  # type: ignore[arg-type]
         new = not path.is_file()
         _write_rows(path, [row], mode="a", header=new)
+
+
+def rehearsal_set(classifier: ImageClassifier, data: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The training split of the dataset a model was trained on (or of ``data``) as refresh pool
+    entries: ``(N, m, H, W, 3)`` uint8 frames ((o, o') for a motion model, (o') for ZSRM) and the
+    model's ``(N,)`` targets."""
+    from clipmotion.vision.datasets import read_split
+
+    trained_on = classifier.card.training.get("data") or {}
+    where = data or trained_on.get("dir")
+    if not where:
+        raise ValueError(
+            "refresh_rehearse: the model's card does not say which dataset it was trained on; "
+            "give it as refresh_rehearse_data=DIR"
+        )
+    if not Path(where).is_dir():
+        raise FileNotFoundError(f"refresh_rehearse: dataset folder {where} not found (refresh_rehearse_data=DIR)")
+    split = (trained_on.get("val_fraction", 0.1), trained_on.get("split_seed", 0))
+    pairs = read_split(where, classifier.task, "train", *split)
+    render = classifier.card.render
+    if (pairs.render.size, pairs.render.camera) != (render.size, render.camera):
+        raise ValueError(
+            f"refresh_rehearse: {where} holds {pairs.render.size} px '{pairs.render.camera}' frames, "
+            f"the model takes {render.size} px '{render.camera}'"
+        )
+    columns = (pairs.first, pairs.first + 1) if classifier.card.model.frames == 2 else (pairs.first + 1,)
+    frames = np.stack([pairs.frames[c] for c in columns], axis=1)
+    return frames, classifier.targets(pairs.labels)
 
 
 def _columns(frames: np.ndarray) -> list[np.ndarray]:
