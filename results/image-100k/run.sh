@@ -8,6 +8,9 @@
 #   ARM=refresh  refresh_steps=100 at lr 1e-4: then fine-tuned on them (on-policy refresh)
 #   ARM=refresh-pool  ARM=refresh with a pool of every agent transition (refresh_capacity=100000, the
 #                  whole run) in place of the newest 20K: the same fine-tuning steps, nothing forgotten
+#   ARM=rehearse ARM=refresh with half of every fine-tuning batch from the model's own training split
+#                  (refresh_rehearse=0.5, refresh_rehearse_data=datasets/agents/TASK): the motions the agent no
+#                  longer shows stay in the batches, so the refreshed model cannot forget them
 #   ARM=refresh-often  ARM=refresh five times as often with a fifth of the steps (refresh_every=2000,
 #                  refresh_steps=20): the same 1000 fine-tuning steps per 100K, the model 2K samples behind
 #                  the agent in place of 10K
@@ -43,6 +46,7 @@ CM=$1 TASK=$2 REWARD=$3 ARM=$4 SEED=${5:-0}
 case $ARM in
   measure) OPTS="--reward-option refresh_steps=0" ;;
   refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
+  rehearse) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_rehearse=0.5 --reward-option refresh_rehearse_data=datasets/agents/$TASK" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
   confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next|gate-next|gate-next-refresh)
@@ -60,7 +64,7 @@ print(json.dumps(g["thresholds"], separators=(",", ":")))' "results/image-gate/$
     fi
     case $ARM in confident|stages*|potential*|gate-next) ;; gate-next-refresh) OPTS="${OPTS/refresh_steps=0/refresh_steps=100} --reward-option refresh_lr=1e-4" ;; *) OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;; esac
     [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next or gate-next-refresh, got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next or gate-next-refresh, got $ARM" >&2; exit 2 ;;
 esac
 if case $ARM in stages*|potential*|gate*) true ;; *) false ;; esac && [ "$REWARD" != motion-image-progress ]; then
   echo "ARM=$ARM is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
