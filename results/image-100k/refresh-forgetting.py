@@ -11,7 +11,7 @@ starting model's card, and scores both models with `clipmotion eval-model` on th
 - the run's own final agent: 10 episodes of `agent:RUN@N` (`clipmotion collect`, seed 2000).
 
 It also counts the labels in the refresh pool the last fine-tuning drew from. One row per run,
-model and set in OUT (markdown), the eval-model metrics under OUT_DIR/<task>-seed<S>/.
+model and set in OUT (markdown), the eval-model metrics under OUT_DIR/<arm>-<task>-seed<S>/.
 
 Usage: .venv/bin/python results/image-100k/refresh-forgetting.py OUT OUT_DIR RUN_DIR...
 (CLIPMOTION: the clipmotion command, default .venv/bin/clipmotion; run from the repository root)
@@ -54,11 +54,16 @@ def refreshed_model(run: Path, ckpt: Path, scratch: Path) -> tuple[Path, Path, d
     card = read_card(base)
     samples = int(ckpt.name.split("-")[1])
     card = card.replace_training(card.training | {"refreshed": f"{run} at {samples} samples"})
-    out = scratch / f"{run.parent.parent.name}-{run.name}-refreshed.safetensors"
+    out = scratch / f"{key(run)}-refreshed.safetensors"
     save_model(out, classifier.model, card)
     names = class_names(classifier.task)
     counts = torch.bincount(state["targets"], minlength=len(names)).tolist()
     return base, out, dict(zip(names, counts, strict=True))
+
+
+def key(run: Path) -> str:
+    """``ARM-TASK-seedS`` of a run folder ``results/image-100k/ARM/runs/TASK/REWARD/seedS``."""
+    return f"{run.parts[-5]}-{run.parts[-3]}-{run.name}"
 
 
 def evaluate(model: Path, data: str, agents: str, out_dir: Path) -> dict:
@@ -89,12 +94,12 @@ def main(out: str, out_dir: str, *runs: str) -> None:
             task = json.loads((r / "config.json").read_text())["task"]
             base, tuned, pool = refreshed_model(r, ckpt, scratch)
             names = list(pool)
-            own = scratch / f"{r.name}-own"
+            own = scratch / f"{key(r)}-own"
             mix = f"agent:{r}@{samples}=1"
             cmd = [CM, "collect", "--task", task, "--samples", "1000", "--out", str(own), "--policy-mix", mix]
             subprocess.run([*cmd, "--seed", "2000", "--no-progress"], check=True, stdout=subprocess.DEVNULL)
             name = f"{r.relative_to('results/image-100k')}"
-            dest = Path(out_dir) / f"{task}-{r.name}"
+            dest = Path(out_dir) / key(r)
             for which, model in (("start", base), (f"refreshed at {samples // 1000}K", tuned)):
                 tag = "start" if which == "start" else "refreshed"
                 data, held = f"datasets/agents/{task}", f"datasets/agents-heldout/{task}"
