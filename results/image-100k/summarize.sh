@@ -12,7 +12,7 @@ trap 'rm -rf "$tmp"' EXIT
 cd "$ROOT"
 git archive HEAD results/image-100k | tar -x -C "$tmp"
 (cd "$tmp" && "$CM" report results/image-100k --out results/image-100k \
-  --split reward_options.refresh_steps,reward_options.refresh_capacity,reward_options.min_confidence,reward_options.refresh_confidence \
+  --split reward_options.refresh_steps,reward_options.refresh_capacity,reward_options.min_confidence,reward_options.refresh_confidence,reward_options.refresh_rehearse \
   && "$PY" results/image-100k/plot_refresh.py)
 cp "$tmp"/results/image-100k/REPORT.md "$tmp"/results/image-100k/*.png "$tmp"/results/image-100k/refresh.md results/image-100k/
 echo "wrote results/image-100k/REPORT.md, its plots, refresh.md and refresh.png from the committed trials"
