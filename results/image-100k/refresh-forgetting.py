@@ -28,37 +28,35 @@ from pathlib import Path
 
 import torch
 
+from clipmotion.experiments.run_dir import REWARD_STATE, RunDir, load_reward_state, read_checkpoint_file
 from clipmotion.vision.checkpoint import load_model, read_card, save_model
-from clipmotion.vision.texts import class_names
 
 CM = os.environ.get("CLIPMOTION", ".venv/bin/clipmotion")
 
 
-def final_checkpoint(run: Path) -> Path:
-    ckpts = sorted((run / "checkpoints").glob("ckpt-*"))
-    with_model = [c for c in ckpts if (c / "reward-0.pt").is_file()]
-    if not with_model:
-        sys.exit(f"refresh-forgetting: {run} has no checkpoint with reward-0.pt (rerun the trial)")
-    return with_model[-1]
+def final_checkpoint(run: Path) -> tuple[Path, int]:
+    """The run's latest checkpoint and its sample count."""
+    ckpt = RunDir.open(run).latest_checkpoint()
+    if ckpt is None or not (ckpt / REWARD_STATE.format(worker=0)).is_file():
+        sys.exit(f"refresh-forgetting: {run} has no checkpoint with its refresh state (rerun the trial)")
+    return ckpt, int(ckpt.name.split("-")[1])
 
 
-def refreshed_model(run: Path, ckpt: Path, scratch: Path) -> tuple[Path, Path, dict]:
+def refreshed_model(run: Path, ckpt: Path, samples: int, scratch: Path) -> tuple[Path, Path, dict]:
     """The starting model's path, the refreshed one's (written to scratch), and the pool's label counts."""
     config = json.loads((run / "config.json").read_text())
     base = Path(config["reward_options"]["model"])
-    state = torch.load(ckpt / "reward-0.pt", weights_only=True, map_location="cpu")
+    state = read_checkpoint_file(ckpt / REWARD_STATE.format(worker=0), load_reward_state)
     if state.get("model") is None:
         sys.exit(f"refresh-forgetting: {run} did not fine-tune its model (refresh_steps=0)")
     classifier = load_model(base)
     classifier.model.load_state_dict(state["model"])
     card = read_card(base)
-    samples = int(ckpt.name.split("-")[1])
     card = card.replace_training(card.training | {"refreshed": f"{run} at {samples} samples"})
     out = scratch / f"{key(run)}-refreshed.safetensors"
     save_model(out, classifier.model, card)
-    names = class_names(classifier.task)
-    counts = torch.bincount(state["targets"], minlength=len(names)).tolist()
-    return base, out, dict(zip(names, counts, strict=True))
+    counts = torch.bincount(state["targets"], minlength=len(classifier.names)).tolist()
+    return base, out, dict(zip(classifier.names, counts, strict=True))
 
 
 def key(run: Path) -> str:
@@ -89,10 +87,9 @@ def main(out: str, out_dir: str, *runs: str) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         scratch = Path(tmp)
         for r in map(Path, runs):
-            ckpt = final_checkpoint(r)
-            samples = int(ckpt.name.split("-")[1])
+            ckpt, samples = final_checkpoint(r)
             task = json.loads((r / "config.json").read_text())["task"]
-            base, tuned, pool = refreshed_model(r, ckpt, scratch)
+            base, tuned, pool = refreshed_model(r, ckpt, samples, scratch)
             names = list(pool)
             own = scratch / f"{key(r)}-own"
             mix = f"agent:{r}@{samples}=1"

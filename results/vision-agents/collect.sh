@@ -24,8 +24,7 @@ F=${FASTPATH:-results/fastpath-100k}   # rebuild.sh points this at its rebuilt t
 source results/vision-agents/recipe-agents.sh   # recipe_agents TASK: TRAIN and HELD
 
 for task in $TASKS; do
-  recipe_agents "$task" || { echo "collect.sh: $task has no recipe agents; one of" \
-    "pick-place-v3 drawer-open-v3 plate-slide-side-v3 push-back-v3 button-press-v3 window-close-v3" >&2; exit 2; }
+  recipe_agents "$task" || exit 2
   n=$(echo $TRAIN | wc -w)
   w=$(python3 -c "print(round(0.5 / (2 * $n), 4))")
   mix="expert=0.2,noisy=0.2,random=0.1"

@@ -30,18 +30,14 @@ export CM TASK SCRATCH
 trials=()   # "COMMITTED_RUN|REBUILT_RUN|GRID_OUT|REWARD|SEED|TRAIN_JSON", one per agent trial
 source results/vision-agents/recipe-agents.sh   # recipe_agents TASK: TRAIN and HELD, collect.sh's agents
 P=results/progress-100k/n3/runs F=results/fastpath-100k   # where the committed trials are
-if ! recipe_agents "$TASK"; then
-  echo "rebuild.sh: $TASK has no recipe agents; one of drawer-open-v3, plate-slide-side-v3," \
-       "pick-place-v3, push-back-v3 (results/progress-100k/n3), button-press-v3, window-close-v3" \
-       "(results/fastpath-100k)" >&2; exit 2
-fi
+recipe_agents "$TASK" || exit 2
 for c in $TRAIN $HELD; do
   s=${c##*/seed}
   case $c in
     $P/*)  # results/progress-100k/n3/runs/TASK/REWARD/seedS
       r=${c#$P/$TASK/}; r=${r%%/*}
       T=$(results/progress-100k/train-config.sh 3)   # the committed trials' own --train
-      trials+=("$c|$SCRATCH/n3/${c#results/progress-100k/n3/}|$SCRATCH/n3|$r|$s|$T") ;;
+      trials+=("$c|$SCRATCH/n3/runs/${c#$P/}|$SCRATCH/n3|$r|$s|$T") ;;
     $F/*)  # results/fastpath-100k/VARIANT/runs/TASK/motion-state/seedS
       v=${c#$F/}; v=${v%%/*}
       T=$(results/fastpath-100k/train-config.sh "$v")   # the committed trials' own --train

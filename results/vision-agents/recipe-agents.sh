@@ -6,7 +6,7 @@
 #          (bf16-compiled) under $F (results/fastpath-100k);
 #   HELD   the held-out agents the training set never saw: seed 2 of the same rewards (fp32
 #          and bf16-compiled for the two $F tasks);
-# as space-separated run folders, and returns 1 for any other task.
+# as space-separated run folders; for any other task it says so on stderr and returns 1.
 recipe_agents() {
   TRAIN="" HELD=""
   case $1 in
@@ -18,6 +18,8 @@ recipe_agents() {
         for s in 0 1; do if [ -d "$P/$1/$r/seed$s" ]; then TRAIN="$TRAIN $P/$1/$r/seed$s"; fi; done
         if [ -d "$P/$1/$r/seed2" ]; then HELD="$HELD $P/$1/$r/seed2"; fi
       done ;;
-    *) return 1 ;;
+    *) echo "$1 has no recipe agents; one of pick-place-v3, drawer-open-v3, plate-slide-side-v3," \
+         "push-back-v3 (results/progress-100k/n3), button-press-v3, window-close-v3 (results/fastpath-100k)" >&2
+       return 1 ;;
   esac
 }

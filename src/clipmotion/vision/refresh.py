@@ -138,8 +138,12 @@ class Refresher:
         self._gen = torch.Generator().manual_seed(config.seed)
         self._opt: torch.optim.Optimizer | None = None
         self._rehearsal: tuple[np.ndarray, np.ndarray] | None = None  # (pairs' frames (N, m, H, W, 3), targets)
+        self._rehearsal_weights: torch.Tensor | None = None  # class-balanced draw weights of those pairs
         if config.rehearse and config.steps:
             self._rehearsal = rehearsal_set(classifier, config.rehearse_data)
+            old_y = self._rehearsal[1]
+            old_counts = np.bincount(old_y, minlength=len(classifier.names)).astype(np.float64)
+            self._rehearsal_weights = torch.from_numpy(1.0 / np.maximum(old_counts, 1)[old_y])
 
     def observe(self, batch: Transitions, similarities: np.ndarray) -> None:
         """Record scored transitions (their state labels, frames and the model's similarities);
@@ -222,10 +226,6 @@ class Refresher:
         weights = torch.from_numpy(1.0 / counts[y_all])  # class-balanced: the rare motions count
         n_old = round(self.config.rehearse * self.config.batch_size) if self._rehearsal is not None else 0
         n_pool = self.config.batch_size - n_old
-        if self._rehearsal is not None:
-            old_y = self._rehearsal[1]
-            old_counts = np.bincount(old_y, minlength=len(self.classifier.names)).astype(np.float64)
-            old_weights = torch.from_numpy(1.0 / np.maximum(old_counts, 1)[old_y])
         losses = []
         model.train()
         try:
@@ -235,7 +235,7 @@ class Refresher:
                 y = y_all[idx]
                 if self._rehearsal is not None:  # the rest of the batch from the model's own training split
                     old_frames, old_y = self._rehearsal
-                    j = torch.multinomial(old_weights, n_old, replacement=True, generator=self._gen).numpy()
+                    j = torch.multinomial(self._rehearsal_weights, n_old, replacement=True, generator=self._gen).numpy()
                     frames, y = np.concatenate([frames, old_frames[j]]), np.concatenate([y, old_y[j]])
                 x = model.pixels(*_columns(frames))
                 target = torch.from_numpy(y).to(self.classifier.device)
