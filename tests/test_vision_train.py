@@ -626,6 +626,10 @@ def test_refresh_rehearsal_draws_a_share_of_each_batch_from_the_models_training_
         RefreshConfig(every=10, rehearse=1.0)
     with pytest.raises(ValueError, match="refresh_rehearse_data is only read with refresh_rehearse > 0"):
         RefreshConfig(every=10, rehearse_data="datasets/x")
+    with pytest.raises(ValueError, match="is 0 rehearsed pairs and 2 pool pairs per step; each must be at least 1"):
+        RefreshConfig(every=10, batch_size=2, rehearse=0.2)
+    with pytest.raises(ValueError, match="is 1 rehearsed pairs and 0 pool pairs per step"):
+        RefreshConfig(every=10, batch_size=1, rehearse=0.6)
     assert make_reward("motion-image", TASK, **options).refresher._rehearsal is None  # off by default
 
 

@@ -104,6 +104,12 @@ class RefreshConfig:
             raise ValueError(f"refresh_rehearse_data must be a dataset folder, got {self.rehearse_data!r}")
         if self.rehearse_data is not None and not self.rehearse:
             raise ValueError("refresh_rehearse_data is only read with refresh_rehearse > 0 (the share of each batch)")
+        n_old = round(self.rehearse * self.batch_size)
+        if self.rehearse and not 0 < n_old < self.batch_size:
+            raise ValueError(
+                f"refresh_rehearse={self.rehearse} of refresh_batch_size={self.batch_size} is {n_old} rehearsed pairs "
+                f"and {self.batch_size - n_old} pool pairs per step; each must be at least 1"
+            )
 
 
 class Refresher:
