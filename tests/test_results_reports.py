@@ -210,3 +210,27 @@ def test_pick_place_seed_table_is_regenerated_from_committed_trials():
     rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in tables(text)[2:]}
     assert rows["motion-progress"][1:7] == ["1.0", "0.9", "0.1", "0.4", "0.0", "1.0"]  # grid-500k, six seeds
     assert "default" in rows and not any("/baseline" in r[-1] for r in rows.values())
+
+
+def test_image_scoreboard_is_regenerated_from_committed_trials():
+    """results/image-100k/scoreboard.md (issue 15's last goal, task by task) comes from the committed
+    config.json + metrics.csv files of the image trials and the state trials beside them."""
+    assert "results/image-100k/scoreboard.md" in git_files(REPO, "results/image-100k")
+    scoreboard = results_script("results/image-scoreboard.py")
+    text = scoreboard.table(REPO)
+    assert text == (REPO / "results/image-100k/scoreboard.md").read_text()
+    rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in tables(text)[2:8]}
+    assert rows["drawer-open-v3"][3] == "0.83 (n=3) `image-gate/gate-next`"  # 0.8 / 0.8 / 0.9 at 100K
+
+
+def test_image_scoreboard_verdicts():
+    """Above both others: a win; equal to the higher: a tie; else who is ahead; no image arm with
+    enough seeds is said so, not counted as a loss."""
+    verdict = results_script("results/image-scoreboard.py").verdict
+    arm = lambda *s: ("x (f)", dict(enumerate(s)))  # noqa: E731
+    assert verdict(arm(0.5, 0.7), arm(0.0), arm(0.5), True, 2) == "**motion-image beats both**"
+    assert verdict(arm(0.0, 0.0), arm(0.0), arm(0.0), True, 2) == "tie"
+    assert verdict(arm(0.2, 0.2), arm(0.0), arm(0.9), True, 2) == "default ahead"
+    assert verdict(arm(0.2, 0.2), arm(0.5), arm(0.3), True, 2) == "ZSRM ahead"
+    assert verdict(None, arm(0.0), arm(0.3), True, 2) == "image arms with fewer than 2 seeds"
+    assert verdict(None, None, None, False, 2) == "not run"

@@ -1,0 +1,157 @@
+"""Issue 15's last goal, task by task: does an image motion reward beat ZSRM and the default reward?
+
+Reads every committed ``config.json`` + ``metrics.csv`` under ``results/image-100k`` and
+``results/image-gate`` (the image trials, and the state trials that ``image-100k/state/runs`` holds beside
+them with the same agent) that reached ``SAMPLES`` (100K), and takes each trial's success rate at that
+evaluation. A *variant* is the reward and the folder its trial ran under (``image-100k/rehearse``,
+``image-gate/gate-next``, ...): each folder is one arm of ``results/image-100k/run.sh``.
+
+Per task it writes the default reward's mean, the best ZSRM arm's and the best motion-image arm's
+(``motion-image`` or ``motion-image-progress``) among those with at least ``MIN_SEEDS`` seeds, and a
+verdict: *motion-image beats both* where that mean is above both others, *tie* where it equals the higher of
+them, else who is ahead. Taking the best of several arms flatters the image rewards (the table says so); a
+second table lists every arm, seed by seed.
+
+Usage: python results/image-scoreboard.py OUT [--samples N] [--min-seeds K]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from clipmotion.files import atomic_write
+
+FOLDERS = ("results/image-100k", "results/image-gate")
+TASKS = ("button-press-v3", "drawer-open-v3", "pick-place-v3", "plate-slide-side-v3", "push-back-v3",
+         "window-close-v3")  # fmt: skip
+"""The paper's six tasks, in the order of the grid's report."""
+MOTION_IMAGE = ("motion-image", "motion-image-progress")
+
+
+def committed_runs(root: Path) -> list[Path]:
+    """Run folders under FOLDERS whose ``config.json`` and ``metrics.csv`` git tracks."""
+    out = subprocess.run(["git", "ls-files", "-z", "--", *FOLDERS], cwd=root, capture_output=True, text=True,
+                         check=True).stdout  # fmt: skip
+    files = set(out.split("\0"))
+    runs = sorted({Path(f).parent for f in files if f.endswith("/metrics.csv") and "/runs/" in f})
+    return [r for r in runs if str(r / "config.json") in files]
+
+
+def success_at(run: Path, samples: int) -> float | None:
+    """The success rate at the evaluation at ``samples``, or None when the run never got there."""
+    with (run / "metrics.csv").open() as fh:
+        for row in csv.DictReader(fh):
+            if int(float(row["samples"])) == samples:
+                return float(row["success_rate"])
+    return None
+
+
+def collect(root: Path, samples: int) -> dict[str, dict[str, dict[int, float]]]:
+    """``task -> variant -> seed -> success at samples``; a variant is ``reward (folder)``."""
+    table: dict[str, dict[str, dict[int, float]]] = {}
+    for run in committed_runs(root):
+        config = json.loads((root / run / "config.json").read_text())
+        success = success_at(root / run, samples)
+        if success is None:
+            continue
+        arm = str(run).split("/runs/")[0].removeprefix("results/")
+        seeds = table.setdefault(config["task"], {}).setdefault(f"{config['reward']} ({arm})", {})
+        if config["seed"] in seeds:
+            raise ValueError(
+                f"{run}: a second trial of {config['task']} {config['reward']} ({arm}) seed {config['seed']}"
+            )
+        seeds[config["seed"]] = success
+    return table
+
+
+def mean(seeds: dict[int, float]) -> float:
+    return sum(seeds.values()) / len(seeds)
+
+
+def best(variants: dict[str, dict[int, float]], rewards: tuple[str, ...], min_seeds: int) -> tuple[str, dict] | None:
+    """The variant of one of ``rewards`` with the highest mean among those with ``min_seeds`` seeds or more."""
+    fits = [(v, s) for v, s in variants.items() if v.split(" (")[0] in rewards and len(s) >= min_seeds]
+    return max(fits, key=lambda vs: (mean(vs[1]), len(vs[1]))) if fits else None
+
+
+def cell(found: tuple[str, dict] | None, with_name: bool = True) -> str:
+    if found is None:
+        return "—"
+    name, seeds = found
+    where = f" `{name.split(' (')[1][:-1]}`" if with_name else ""
+    return f"{mean(seeds):.2f} (n={len(seeds)}){where}"
+
+
+def verdict(image: tuple | None, zsrm: tuple | None, default: tuple | None, tried: bool, min_seeds: int) -> str:
+    if image is None or default is None:
+        return f"image arms with fewer than {min_seeds} seeds" if tried and default is not None else "not run"
+    x, others = mean(image[1]), [mean(o[1]) for o in (zsrm, default) if o is not None]
+    if zsrm is None:
+        return "no ZSRM trial"
+    if x > max(others):
+        return "**motion-image beats both**"
+    if x == max(others):
+        return "tie"
+    return "default ahead" if mean(default[1]) >= mean(zsrm[1]) else "ZSRM ahead"
+
+
+def table(root: Path, samples: int = 100_000, min_seeds: int = 2) -> str:
+    rows = collect(root, samples)
+    k = f"{samples // 1000}K"
+    lines = [
+        f"# Image rewards against ZSRM and the default reward, task by task, at {k} samples",
+        "",
+        f"Generated by `python results/image-scoreboard.py OUT --samples {samples} --min-seeds {min_seeds}` from "
+        "the committed `config.json` + `metrics.csv` files under `results/image-100k` and `results/image-gate`. "
+        f"Each number: the mean over seeds of the success rate at {k}. *Best* arm: the highest mean among "
+        f"the arms with at least {min_seeds} seeds, so the image columns are each the best of several tries "
+        "(the default's is one), which flatters them. Every image model is RANDOMLY INITIALISED (no "
+        "pretrained CLIP weights could be downloaded here).",
+        "",
+        "| task | default | best ZSRM arm | best motion-image arm | motion-progress (state) | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    wins = 0
+    for task in TASKS:
+        variants = rows.get(task, {})
+        default = best(variants, ("default",), 1)
+        zsrm, image = best(variants, ("zsrm",), min_seeds), best(variants, MOTION_IMAGE, min_seeds)
+        state = best(variants, ("motion-progress",), 1)
+        tried = any(name.split(" (")[0] in MOTION_IMAGE for name in variants)
+        v = verdict(image, zsrm, default, tried, min_seeds)
+        wins += v.startswith("**")
+        lines.append(f"| {task} | {cell(default, False)} | {cell(zsrm)} | {cell(image)} | {cell(state, False)} | {v} |")
+    lines += [
+        "",
+        f"motion-image beats both on **{wins} of {len(TASKS)}** tasks (issue 15 asks for at least three).",
+        "",
+    ]
+    lines += ["## Every arm, seed by seed", "", "| task | reward (folder) | seeds | mean |", "|---|---|---|---|"]
+    for task in TASKS:
+        for name, seeds in sorted(rows.get(task, {}).items()):
+            by_seed = " / ".join(f"{seeds[s]:.1f}" for s in sorted(seeds))
+            lines.append(
+                f"| {task} | {name} | {by_seed} (seeds {', '.join(map(str, sorted(seeds)))}) | {mean(seeds):.2f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--samples", type=int, default=100_000)
+    parser.add_argument("--min-seeds", type=int, default=2)
+    args = parser.parse_args(argv)
+    root = Path(__file__).resolve().parent.parent
+    atomic_write(args.out, table(root, args.samples, args.min_seeds))
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
