@@ -87,6 +87,10 @@ def cell(found: tuple[str, dict] | None, with_name: bool = True) -> str:
     return f"{mean(seeds):.2f} (n={len(seeds)}){where}"
 
 
+def _reward(found: tuple[str, dict] | None) -> str:
+    return f" {found[0].split(' (')[0]}" if found else ""
+
+
 def verdict(image: tuple | None, zsrm: tuple | None, default: tuple | None, tried: bool, min_seeds: int) -> str:
     if image is None or default is None:
         return f"image arms with fewer than {min_seeds} seeds" if tried and default is not None else "not run"
@@ -113,7 +117,7 @@ def table(root: Path, samples: int = 100_000, min_seeds: int = 2) -> str:
         "(the default's is one), which flatters them. Every image model is RANDOMLY INITIALISED (no "
         "pretrained CLIP weights could be downloaded here).",
         "",
-        "| task | default | best ZSRM arm | best motion-image arm | motion-progress (state) | verdict |",
+        "| task | default | best ZSRM arm | best motion-image arm | state motion reward | verdict |",
         "|---|---|---|---|---|---|",
     ]
     wins = 0
@@ -121,11 +125,14 @@ def table(root: Path, samples: int = 100_000, min_seeds: int = 2) -> str:
         variants = rows.get(task, {})
         default = best(variants, ("default",), 1)
         zsrm, image = best(variants, ("zsrm",), min_seeds), best(variants, MOTION_IMAGE, min_seeds)
-        state = best(variants, ("motion-progress",), 1)
+        state = best(variants, ("motion-progress",), 1) or best(variants, ("motion-state",), 1)
         tried = any(name.split(" (")[0] in MOTION_IMAGE for name in variants)
         v = verdict(image, zsrm, default, tried, min_seeds)
         wins += v.startswith("**")
-        lines.append(f"| {task} | {cell(default, False)} | {cell(zsrm)} | {cell(image)} | {cell(state, False)} | {v} |")
+        lines.append(
+            f"| {task} | {cell(default, False)} | {cell(zsrm)} | {cell(image)} | {cell(state, False)}{_reward(state)} "
+            f"| {v} |"
+        )
     lines += [
         "",
         f"motion-image beats both on **{wins} of {len(TASKS)}** tasks (issue 15 asks for at least three).",
