@@ -18,12 +18,12 @@ Usage: python results/image-scoreboard.py OUT [--samples N] [--min-seeds K]
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+from clipmotion.experiments.run_dir import read_metrics
 from clipmotion.files import atomic_write
 
 FOLDERS = ("results/image-100k", "results/image-gate")
@@ -44,10 +44,9 @@ def committed_runs(root: Path) -> list[Path]:
 
 def success_at(run: Path, samples: int) -> float | None:
     """The success rate at the evaluation at ``samples``, or None when the run never got there."""
-    with (run / "metrics.csv").open() as fh:
-        for row in csv.DictReader(fh):
-            if int(float(row["samples"])) == samples:
-                return float(row["success_rate"])
+    for row in read_metrics(run / "metrics.csv", require=("samples", "success_rate")):
+        if int(float(row["samples"])) == samples:
+            return float(row["success_rate"])
     return None
 
 
@@ -94,9 +93,9 @@ def _reward(found: tuple[str, dict] | None) -> str:
 def verdict(image: tuple | None, zsrm: tuple | None, default: tuple | None, tried: bool, min_seeds: int) -> str:
     if image is None or default is None:
         return f"image arms with fewer than {min_seeds} seeds" if tried and default is not None else "not run"
-    x, others = mean(image[1]), [mean(o[1]) for o in (zsrm, default) if o is not None]
     if zsrm is None:
         return "no ZSRM trial"
+    x, others = mean(image[1]), [mean(zsrm[1]), mean(default[1])]
     if x > max(others):
         return "**motion-image beats both**"
     if x == max(others):

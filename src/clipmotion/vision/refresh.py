@@ -104,12 +104,17 @@ class RefreshConfig:
             raise ValueError(f"refresh_rehearse_data must be a dataset folder, got {self.rehearse_data!r}")
         if self.rehearse_data is not None and not self.rehearse:
             raise ValueError("refresh_rehearse_data is only read with refresh_rehearse > 0 (the share of each batch)")
-        n_old = round(self.rehearse * self.batch_size)
+        n_old = self.rehearsed_per_batch
         if self.rehearse and not 0 < n_old < self.batch_size:
             raise ValueError(
                 f"refresh_rehearse={self.rehearse} of refresh_batch_size={self.batch_size} is {n_old} rehearsed pairs "
                 f"and {self.batch_size - n_old} pool pairs per step; each must be at least 1"
             )
+
+    @property
+    def rehearsed_per_batch(self) -> int:
+        """Pairs of every fine-tuning batch drawn from the training split (0 without ``rehearse``)."""
+        return round(self.rehearse * self.batch_size)
 
 
 class Refresher:
@@ -147,9 +152,7 @@ class Refresher:
         self._rehearsal_weights: torch.Tensor | None = None  # class-balanced draw weights of those pairs
         if config.rehearse and config.steps:
             self._rehearsal = rehearsal_set(classifier, config.rehearse_data)
-            old_y = self._rehearsal[1]
-            old_counts = np.bincount(old_y, minlength=len(classifier.names)).astype(np.float64)
-            self._rehearsal_weights = torch.from_numpy(1.0 / np.maximum(old_counts, 1)[old_y])
+            self._rehearsal_weights = _balanced_weights(self._rehearsal[1], len(classifier.names))
 
     def observe(self, batch: Transitions, similarities: np.ndarray) -> None:
         """Record scored transitions (their state labels, frames and the model's similarities);
@@ -228,9 +231,8 @@ class Refresher:
         tokens = self.classifier.tokens.to(self.classifier.device)
         opt = self._optimizer()
         y_all = np.asarray(self._targets)
-        counts = np.bincount(y_all, minlength=len(self.classifier.names)).astype(np.float64)
-        weights = torch.from_numpy(1.0 / counts[y_all])  # class-balanced: the rare motions count
-        n_old = round(self.config.rehearse * self.config.batch_size) if self._rehearsal is not None else 0
+        weights = _balanced_weights(y_all, len(self.classifier.names))  # the rare motions count
+        n_old = self.config.rehearsed_per_batch if self._rehearsal is not None else 0
         n_pool = self.config.batch_size - n_old
         losses = []
         model.train()
@@ -332,6 +334,12 @@ def rehearsal_set(classifier: ImageClassifier, data: str | None = None) -> tuple
     columns = (pairs.first, pairs.first + 1) if classifier.card.model.frames == 2 else (pairs.first + 1,)
     frames = np.stack([pairs.frames[c] for c in columns], axis=1)
     return frames, classifier.targets(pairs.labels)
+
+
+def _balanced_weights(targets: np.ndarray, n_classes: int) -> torch.Tensor:
+    """Per-pair draw weights that give every class present the same total (1 / its count)."""
+    counts = np.bincount(targets, minlength=n_classes).astype(np.float64)
+    return torch.from_numpy(1.0 / np.maximum(counts, 1)[targets])
 
 
 def _columns(frames: np.ndarray) -> list[np.ndarray]:
