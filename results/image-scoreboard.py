@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 from pathlib import Path
+
+from committed import committed_runs  # results/committed.py
 
 from clipmotion.experiments.run_dir import read_metrics
 from clipmotion.files import atomic_write
@@ -31,15 +32,6 @@ TASKS = ("button-press-v3", "drawer-open-v3", "pick-place-v3", "plate-slide-side
          "window-close-v3")  # fmt: skip
 """The paper's six tasks, in the order of the grid's report."""
 MOTION_IMAGE = ("motion-image", "motion-image-progress")
-
-
-def committed_runs(root: Path) -> list[Path]:
-    """Run folders under FOLDERS whose ``config.json`` and ``metrics.csv`` git tracks."""
-    out = subprocess.run(["git", "ls-files", "-z", "--", *FOLDERS], cwd=root, capture_output=True, text=True,
-                         check=True).stdout  # fmt: skip
-    files = set(out.split("\0"))
-    runs = sorted({Path(f).parent for f in files if f.endswith("/metrics.csv") and "/runs/" in f})
-    return [r for r in runs if str(r / "config.json") in files]
 
 
 def success_at(run: Path, samples: int) -> float | None:
@@ -53,7 +45,7 @@ def success_at(run: Path, samples: int) -> float | None:
 def collect(root: Path, samples: int) -> dict[str, dict[str, dict[int, float]]]:
     """``task -> variant -> seed -> success at samples``; a variant is ``reward (folder)``."""
     table: dict[str, dict[str, dict[int, float]]] = {}
-    for run in committed_runs(root):
+    for run in committed_runs(root, FOLDERS):
         config = json.loads((root / run / "config.json").read_text())
         success = success_at(root / run, samples)
         if success is None:

@@ -17,9 +17,10 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import subprocess
 import sys
 from pathlib import Path
+
+from committed import committed_runs  # results/committed.py
 
 from clipmotion.files import atomic_write
 
@@ -34,12 +35,8 @@ GOAL = 0.8
 
 
 def committed_trials(root: Path, task: str) -> list[Path]:
-    """Run folders under ``root/results`` that git tracks a ``metrics.csv`` and ``config.json`` of, for ``task``."""
-    out = subprocess.run(["git", "ls-files", "-z", "--", "results"], cwd=root, capture_output=True, text=True,
-                         check=True).stdout  # fmt: skip
-    files = set(out.split("\0"))
-    runs = sorted({Path(f).parent for f in files if f.endswith("/metrics.csv") and f"/runs/{task}/" in f})
-    return [r for r in runs if "/baseline/" not in f"/{r}/" and str(r / "config.json") in files]
+    """``task``'s committed run folders under ``root/results``, baseline copies left out (they are copies)."""
+    return [r for r in committed_runs(root, ("results",), task) if "/baseline/" not in f"/{r}/"]
 
 
 def variant(config: dict) -> str | None:

@@ -13,6 +13,7 @@ import re
 import shlex
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -166,7 +167,11 @@ def results_script(path: str):
 
     spec = importlib.util.spec_from_file_location(f"results_{Path(path).stem.replace('-', '_')}", REPO / path)
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    sys.path.insert(0, str((REPO / path).parent))  # as running it does: it imports its neighbours
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str((REPO / path).parent))
     return module
 
 
