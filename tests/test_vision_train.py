@@ -1132,6 +1132,56 @@ def test_image_progress_advance_next_moves_one_stage_at_a_time_on_rendered_frame
     assert np.all(np.diff(stage) <= 1)
 
 
+def test_confirm_stage_moves_only_on_the_m_th_proposal_in_a_row():
+    """``confirm_stage``: a proposal that is not the m-th in a row moves nothing, a pair without one
+    resets the count, a move taken restarts it; m = 1 takes every move."""
+    from clipmotion.vision.progress import confirm_stage
+
+    def replay(proposals_ahead, m):  # 1 where the rule proposes the next stage, 0 where it does not
+        stage, streak, out = 0, 0, []
+        for ahead in proposals_ahead:
+            stage, streak = confirm_stage(stage, stage + ahead, streak, m)
+            out.append(stage)
+        return out
+
+    calls = [1, 0, 1, 1, 1, 0, 1, 1, 1, 1]
+    assert replay(calls, 1) == [1, 1, 2, 3, 4, 4, 5, 6, 7, 8]
+    assert replay(calls, 2) == [0, 0, 0, 1, 1, 1, 1, 2, 2, 3]
+    assert replay(calls, 3) == [0, 0, 0, 0, 1, 1, 1, 1, 2, 2]
+    assert confirm_stage(2, 2, 4, 5) == (2, 0) and confirm_stage(2, 1, 4, 5) == (2, 0)
+
+
+def test_image_progress_confirm_moves_the_stage_after_m_calls_in_a_row_on_rendered_frames(trained):
+    """``confirm=m``: the tracked stage of a rendered random episode is the ``advance="next"`` rule taken
+    on every m-th pair in a row that it would move (replayed by hand from the model's labels); m = 1 is
+    the plain rule, and a count that is not a whole number >= 1 is refused."""
+    path, clf, _ = trained
+    for bad in (0, 2.5, True, "3"):
+        with pytest.raises(ValueError, match="'confirm' must be a whole number >= 1"):
+            _image_progress(path, advance="next", confirm=bad)
+
+    def run(m):
+        reward = _image_progress(path, advance="next", confirm=m)
+        steps = _random_tracked_episode(reward, steps=60, seed=1, action_seed=0)
+        return np.stack(steps.frames), reward.split(steps.observations)[1]
+
+    frames, plain = run(1)
+    labels = clf.similarities(frames[:-1], frames[1:]).argmax(1)
+    for m in (2, 3):
+        frames_m, stage = run(m)
+        np.testing.assert_array_equal(frames_m, frames)  # random actions: the same states whatever the stage
+        expected, streak = [0], 0
+        for label in labels:
+            k = expected[-1]
+            streak = streak + 1 if label == k + 1 else 0
+            if streak >= m:
+                k, streak = k + 1, 0
+            expected.append(k)
+        np.testing.assert_array_equal(stage, expected)
+        assert stage.max() <= plain.max()
+    assert plain.max() >= 1, "the random episode should leave stage 0 under the plain rule"
+
+
 def test_image_progress_reuses_the_stage_trackers_scores_for_its_episode_batch(trained, monkeypatch):
     """The sampler's batch right after an episode is scored by the stage tracker already: the reward
     reuses those similarities (no second pass of the model) and pays what a fresh scoring pays."""

@@ -12,9 +12,9 @@ observes, so this is what the rule does on these states, not what an agent train
   the pair ends on at the stage it leaves;
 * `gate q` (the thresholds of GATES.json, `calibrate.py`): per stage, `ψ̂_k(o') ≥ τ_k`, τ_k the
   q-quantile of ψ̂_k where real motions k + 1 begin in the model's training data;
-* `gate q, m in a row` (offline only, not a reward option): the gate of the first quantile of GATES.json, and
-  the stage moves only after m consecutive pairs that would each move it (a pair that would not resets
-  the count), for m in CONFIRM;
+* `gate q, m in a row` (the reward's option `confirm=m` since the 23rd session): the gate of the first
+  quantile of GATES.json, and the stage moves only after m consecutive pairs that would each move it (a
+  pair that would not resets the count), for m in CONFIRM;
 * goal pay: the steps that would pay `g` (the stage at the goal, the pair labelled goal, and with a gate
   ψ̂_n(o') ≥ τ_{n−1}) against the state labeller's goal steps.
 
@@ -46,7 +46,7 @@ from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
 from clipmotion.files import atomic_write  # noqa: E402
 from clipmotion.rewards import MotionLabeller  # noqa: E402
 from clipmotion.tasks import load_task  # noqa: E402
-from clipmotion.vision.progress import advance_stage  # noqa: E402
+from clipmotion.vision.progress import advance_stage, confirm_stage  # noqa: E402
 
 EPISODES, STEPS = 5, 500
 TAUS = (0.3, 0.5, 0.7)
@@ -56,13 +56,11 @@ CONFIRM = (2, 3, 5)
 def stages(labels: np.ndarray, psi_next: np.ndarray, tau: np.ndarray | None, n: int, confirm: int = 1) -> np.ndarray:
     """The stage after each pair: one stage at a time, gated by ψ̂_k(o') ≥ τ_k (None: no gate), by the
     reward's own rule (:func:`clipmotion.vision.progress.advance_stage`); with ``confirm`` m > 1, only
-    on the m-th pair in a row that the rule would move the stage on."""
+    on the m-th pair in a row that the rule would move the stage on (as the reward's ``confirm=m``)."""
     k, run, out = 0, 0, np.empty(len(labels), dtype=np.int64)
     for t, label in enumerate(labels):
-        moves = advance_stage(k, int(label), "next", psi_next[t], None if tau is None else list(tau)) > k
-        run = run + 1 if moves else 0
-        if run >= confirm:
-            k, run = k + 1, 0
+        proposed = advance_stage(k, int(label), "next", psi_next[t], None if tau is None else list(tau))
+        k, run = confirm_stage(k, proposed, run, confirm)
         out[t] = k
     return out
 

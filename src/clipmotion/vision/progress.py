@@ -73,6 +73,17 @@ def advance_stage(
     return max(stage, label)
 
 
+def confirm_stage(stage: int, proposed: int, streak: int, confirm: int = 1) -> tuple[int, int]:
+    """The stage and the streak after a pair on which the stage rule proposes ``proposed``: with
+    ``confirm`` m, a move is taken only on the m-th pair in a row that proposes one (``streak`` counts
+    them; a pair that proposes none resets it, a move taken restarts it). ``confirm=1``: every move."""
+    if proposed <= stage:
+        return stage, 0
+    if streak + 1 >= confirm:
+        return proposed, 0
+    return stage, streak + 1
+
+
 class ImageProgressReward(MotionImageReward):
     """Stage progress from the image motion model's labels; only the model's goal calls pay per step.
 
@@ -99,6 +110,13 @@ class ImageProgressReward(MotionImageReward):
     running maximum (``"any"``) one false *slide* or *goal* call early in an episode moves the stage
     forward for good — the agents of ``results/image-potential-40k`` observed a stage ahead of the
     state labeller's on ~90% of their steps and farmed the goal calls that pay at the goal stage.
+
+    ``confirm=m`` (1): the stage moves only on the m-th pair in a row on which the rule above would move
+    it (:func:`confirm_stage`); one stray call moves nothing. The count lives in the stage observation
+    (reset with the episode), not in the observation the agent sees; the reward is still read from the
+    observed stages. Why: on push-back no gate quantile stopped the false advances of the gated agents
+    (ψ̂ was above τ on all of them), while five calls in a row, replayed offline, held one agent's stage
+    with the state stage and cost the held-out agents' stage nothing (``results/image-gate/offline-push-back.md``).
     """
 
     name = "motion-image-progress"
@@ -112,6 +130,7 @@ class ImageProgressReward(MotionImageReward):
         potential: str | Path | None = None,
         advance: str = "any",
         gate: list[float] | None = None,
+        confirm: int = 1,
         **kw: Any,
     ) -> None:
         if kw.get("refresh_confidence"):
@@ -125,6 +144,11 @@ class ImageProgressReward(MotionImageReward):
                 raise ValueError(f"{self.name} option {key!r} must be a finite number >= 0, got {value!r}")
         if advance not in ADVANCES:
             raise ValueError(f"{self.name} option 'advance' must be one of {', '.join(ADVANCES)}, got {advance!r}")
+        if not isinstance(confirm, int) or isinstance(confirm, bool) or confirm < 1:
+            raise ValueError(
+                f"{self.name} option 'confirm' must be a whole number >= 1 (the pairs in a row that move the "
+                f"stage; 1: every one), got {confirm!r}"
+            )
         if gate is not None:
             if potential is None or advance != "next":
                 raise ValueError(
@@ -146,6 +170,8 @@ class ImageProgressReward(MotionImageReward):
         self.stage_value, self.goal_reward = float(stage_value), float(goal_reward)
         self.advance = advance
         """How a label moves the stage: ``any`` (to any higher label) or ``next`` (one stage at a time)."""
+        self.confirm = confirm
+        """Pairs in a row that must each move the stage before it moves (1: every one)."""
         self.tracker = StageTracker(task)
         """The one-hot layout of ``motion-progress``'s stage (its labels are the image model's here)."""
         self.dim = self.tracker.dim
@@ -189,6 +215,13 @@ class ImageProgressReward(MotionImageReward):
                 raise ValueError(f"{self.name} with option 'gate' needs the pair's second frame to move the stage")
             psi_next = self._psi_values(np.asarray(next_frame)[None])[0]
         return advance_stage(stage, label, self.advance, psi_next, self.gate)
+
+    def confirmed_stage(
+        self, stage: int, label: int, streak: int, next_frame: np.ndarray | None = None
+    ) -> tuple[int, int]:
+        """:meth:`next_stage` taken only on the ``confirm``-th pair in a row that moves it: the stage and
+        the streak after the pair (:func:`confirm_stage`)."""
+        return confirm_stage(stage, self.next_stage(stage, label, next_frame), streak, self.confirm)
 
     def start_episode(self) -> None:
         """Encode the class texts for the pairs :meth:`label_pair` scores until the next call (the
@@ -277,7 +310,9 @@ class ImageProgressReward(MotionImageReward):
             return text
         card = self.potential_card
         gate = "" if self.gate is None else f"; stage gate ψ̂ ≥ {self.gate}"
-        return f"{text}; potential {self.potential_path} ({card.model.arch}, {card.pretrained.describe()}){gate}"
+        confirm = "" if self.confirm == 1 else f"; a stage moves after {self.confirm} calls in a row"
+        potential = f"potential {self.potential_path} ({card.model.arch}, {card.pretrained.describe()})"
+        return f"{text}; {potential}{gate}{confirm}"
 
     def _observed(self, batch: Transitions, sims: np.ndarray) -> np.ndarray:
         """The refresher labels the raw states under the stage one-hots."""
@@ -292,7 +327,8 @@ class ImageProgressReward(MotionImageReward):
 class ImageStageObservation(gym.Wrapper):
     """Append the one-hot of the stage that an image motion model tracks: ``k' = max(k, I(o, o'))``
     (with the reward's ``advance="next"``, ``k + 1`` only when ``I = k + 1``; with its ``gate``, and
-    ψ̂_k(o') ≥ τ_k, which renders nothing more: the potential reads the frame just rendered).
+    ψ̂_k(o') ≥ τ_k, which renders nothing more: the potential reads the frame just rendered; with its
+    ``confirm`` m, only on the m-th such pair in a row, counted here and reset with the episode).
 
     The env must render the frames the model was trained on (``make_env(task, render=
     reward.render_config)``). Every step renders the new frame and scores the pair; ``render()``
@@ -307,6 +343,8 @@ class ImageStageObservation(gym.Wrapper):
         self.observation_space = with_stage_space(env.observation_space, reward.stage_dim)
         self._frame: np.ndarray | None = None
         self._stage = 0
+        self._streak = 0
+        """Pairs in a row so far that would have moved the stage (the reward's ``confirm``)."""
 
     @property
     def stage(self) -> int:
@@ -327,7 +365,7 @@ class ImageStageObservation(gym.Wrapper):
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self.reward_model.start_episode()
-        self._frame, self._stage = self._frame_now(), 0
+        self._frame, self._stage, self._streak = self._frame_now(), 0, 0
         aug = self.reward_model.augment(obs, 0).astype(self.observation_space.dtype)
         return aug, {**info, "stage": 0}
 
@@ -337,7 +375,8 @@ class ImageStageObservation(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         frame = self._frame_now()
         label = self.reward_model.label_pair(self._frame, frame)
-        self._frame, self._stage = frame, self.reward_model.next_stage(self._stage, label, frame)
+        self._stage, self._streak = self.reward_model.confirmed_stage(self._stage, label, self._streak, frame)
+        self._frame = frame
         aug = self.reward_model.augment(obs, self._stage).astype(self.observation_space.dtype)
         return aug, reward, terminated, truncated, {**info, "stage": self._stage, "image_motion": label}
 
