@@ -69,6 +69,8 @@ def row(run_dir: Path) -> str:
         env.close()
     total = counts.sum()
     rule = reward.advance if getattr(reward, "gate", None) is None else f"{reward.advance}, gate {reward.gate}"
+    if getattr(reward, "confirm", 1) > 1:
+        rule += f", {reward.confirm} in a row"
     fractions = ", ".join(f"{task.label_name(k)} {100 * c / total:.0f}%" for k, c in enumerate(counts) if c)
     return (
         f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples']} | {rule} "
@@ -91,7 +93,7 @@ def main() -> None:
         "its own transitions (`refresh_steps > 0`) is run with the weights its checkpoint saved (`reward-0.pt`).",
         "*Image stage vs state stage*: fractions of the steps where the stage the agent observed (from the image "
         "model's labels, by the run's *advance* rule: `any`, the running maximum; `next`, one stage at a time; "
-        "with a gate, only where ψ̂ agrees) "
+        "with a gate, only where ψ̂ agrees; *m in a row*, only on the m-th such pair in a row) "
         "equals / is ahead of / is behind the state labeller's running maximum (the stage of `motion-progress`).",
         "",
         "| run | samples | advance | success | steps per motion (state labeller) "
