@@ -38,6 +38,7 @@
 #                  transitions, labelled by the state labeller; the evaluator tracks the stage with those weights
 #   ARM=gate-confirm  ARM=gate-next with confirm=CONFIRM (default 5): the stage moves only on the CONFIRM-th pair
 #                  in a row that the gated rule would move it on (results/image-gate/offline-push-back.md)
+#   ARM=gate-confirm-refresh  ARM=gate-confirm with ARM=gate-next-refresh's fine-tuning of the motion model
 # STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated,
 # RESULTS (default results/image-100k) the folder the run folders and wall-times.txt go under.
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
@@ -51,12 +52,12 @@ case $ARM in
   rehearse) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_rehearse=0.5 --reward-option refresh_rehearse_data=datasets/agents/$TASK" ;;
   refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
-  confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next|gate-next|gate-next-refresh|gate-confirm)
+  confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next|gate-next|gate-next-refresh|gate-confirm|gate-confirm-refresh)
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
     OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=0"
     case $ARM in potential*|gate*) OPTS="$OPTS --reward-option potential=models/agents/$TASK/potential.safetensors" ;; esac
-    case $ARM in *-next|*-next-refresh|gate-confirm) OPTS="$OPTS --reward-option advance=next" ;; esac
+    case $ARM in *-next|*-next-refresh|gate-confirm*) OPTS="$OPTS --reward-option advance=next" ;; esac
     if case $ARM in gate-*) true ;; *) false ;; esac; then
       GATE=$(python3 -c 'import json, os, sys
 calibrated, own = sys.argv[1:]
@@ -64,10 +65,10 @@ g = json.load(open(calibrated))["gates"][0] if os.path.exists(calibrated) else j
 print(json.dumps(g["thresholds"], separators=(",", ":")))' "results/image-gate/$TASK-gate.json" "models/agents/$TASK/potential-metrics.json")
       OPTS="$OPTS --reward-option gate=$GATE"
     fi
-    [ "$ARM" = gate-confirm ] && OPTS="$OPTS --reward-option confirm=${CONFIRM:-5}"
-    case $ARM in confident|stages*|potential*|gate-next|gate-confirm) ;; gate-next-refresh) OPTS="${OPTS/refresh_steps=0/refresh_steps=100} --reward-option refresh_lr=1e-4" ;; *) OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;; esac
+    case $ARM in gate-confirm*) OPTS="$OPTS --reward-option confirm=${CONFIRM:-5}" ;; esac
+    case $ARM in confident|stages*|potential*|gate-next|gate-confirm) ;; gate-next-refresh|gate-confirm-refresh) OPTS="${OPTS/refresh_steps=0/refresh_steps=100} --reward-option refresh_lr=1e-4" ;; *) OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;; esac
     [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh or gate-confirm, got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh, gate-confirm or gate-confirm-refresh, got $ARM" >&2; exit 2 ;;
 esac
 if case $ARM in stages*|potential*|gate*) true ;; *) false ;; esac && [ "$REWARD" != motion-image-progress ]; then
   echo "ARM=$ARM is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
