@@ -57,9 +57,10 @@ def stages(labels: np.ndarray, psi_next: np.ndarray, tau: np.ndarray | None, n: 
     """The stage after each pair: one stage at a time, gated by ψ̂_k(o') ≥ τ_k (None: no gate), by the
     reward's own rule (:func:`clipmotion.vision.progress.advance_stage`); with ``confirm`` m > 1, only
     on the m-th pair in a row that the rule would move the stage on (as the reward's ``confirm=m``)."""
+    gate = None if tau is None else list(tau)
     k, run, out = 0, 0, np.empty(len(labels), dtype=np.int64)
     for t, label in enumerate(labels):
-        proposed = advance_stage(k, int(label), "next", psi_next[t], None if tau is None else list(tau))
+        proposed = advance_stage(k, int(label), "next", psi_next[t], gate)
         k, run = confirm_stage(k, proposed, run, confirm)
         out[t] = k
     return out
