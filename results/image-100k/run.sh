@@ -48,28 +48,30 @@
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
 set -euo pipefail
 CM=$1 TASK=$2 REWARD=$3 ARM=$4 SEED=${5:-0}
+FINETUNE="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"   # ARM=refresh's fine-tuning
 case $ARM in
   measure) OPTS="--reward-option refresh_steps=0" ;;
-  refresh) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;;
-  rehearse) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_rehearse=0.5 --reward-option refresh_rehearse_data=datasets/agents/$TASK" ;;
-  refresh-pool) OPTS="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4 --reward-option refresh_capacity=100000" ;;
+  refresh) OPTS=$FINETUNE ;;
+  rehearse) OPTS="$FINETUNE --reward-option refresh_rehearse=0.5 --reward-option refresh_rehearse_data=datasets/agents/$TASK" ;;
+  refresh-pool) OPTS="$FINETUNE --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
   confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next|gate-next|gate-next-refresh|gate-confirm|gate-confirm-refresh|gate-confirm[0-9]|gate-confirm[0-9]-refresh)
+    # the rest are built from parts: the confidence threshold, then the stage tracker's rule, then the fine-tuning
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
-    OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=0"
-    case $ARM in potential*|gate*) OPTS="$OPTS --reward-option potential=models/agents/$TASK/potential.safetensors" ;; esac
-    case $ARM in *-next|*-next-refresh|gate-confirm*) OPTS="$OPTS --reward-option advance=next" ;; esac
-    if case $ARM in gate-*) true ;; *) false ;; esac; then
+    OPTS="--reward-option min_confidence=$P"
+    case $ARM in potential*|gate-*) OPTS="$OPTS --reward-option potential=models/agents/$TASK/potential.safetensors" ;; esac
+    case $ARM in *-next|*-next-refresh|gate-*) OPTS="$OPTS --reward-option advance=next" ;; esac
+    case $ARM in gate-*)
       GATE=$(python3 -c 'import json, os, sys
 calibrated, own = sys.argv[1:]
 g = json.load(open(calibrated))["gates"][0] if os.path.exists(calibrated) else json.load(open(own))["gate"]
 print(json.dumps(g["thresholds"], separators=(",", ":")))' "results/image-gate/$TASK-gate.json" "models/agents/$TASK/potential-metrics.json")
-      OPTS="$OPTS --reward-option gate=$GATE"
-    fi
-    M=${ARM#gate-confirm}; M=${M%-refresh}   # the M of ARM=gate-confirmM[-refresh], empty for the others
+      OPTS="$OPTS --reward-option gate=$GATE" ;;
+    esac
+    M=${ARM#gate-confirm}; M=${M%-refresh}   # the M of ARM=gate-confirmM[-refresh]
     case $ARM in gate-confirm*) OPTS="$OPTS --reward-option confirm=${M:-${CONFIRM:-5}}" ;; esac
-    case $ARM in confident|stages*|potential*|gate-next|gate-confirm|gate-confirm[0-9]) ;; gate-next-refresh|gate-confirm*-refresh) OPTS="${OPTS/refresh_steps=0/refresh_steps=100} --reward-option refresh_lr=1e-4" ;; *) OPTS="--reward-option min_confidence=$P --reward-option refresh_steps=100 --reward-option refresh_lr=1e-4" ;; esac
+    case $ARM in *-refresh) OPTS="$OPTS $FINETUNE" ;; *) OPTS="$OPTS --reward-option refresh_steps=0" ;; esac
     [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
   *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh, gate-confirm, gate-confirm-refresh, gate-confirmM or gate-confirmM-refresh (M in 0-9), got $ARM" >&2; exit 2 ;;
 esac
