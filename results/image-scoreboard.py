@@ -102,7 +102,9 @@ def verdict(image: tuple | None, zsrm: tuple | None, default: tuple | None, trie
 def table(root: Path, samples: int = 100_000, min_seeds: int = 2, folders: tuple[str, ...] = FOLDERS) -> str:
     rows = collect(root, samples, folders)
     k = f"{samples // 1000}K"
-    command = f"--samples {samples} --min-seeds {min_seeds}" + (f" --folders {' '.join(folders)}" if folders != FOLDERS else "")
+    command = f"--samples {samples} --min-seeds {min_seeds}"
+    if folders != FOLDERS:
+        command += f" --folders {' '.join(folders)}"
     where = " and ".join(f"`{f}`" for f in folders)
     lines = [
         f"# Image rewards against ZSRM and the default reward, task by task, at {k} samples",
@@ -150,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("out", type=Path)
     parser.add_argument("--samples", type=int, default=100_000)
     parser.add_argument("--min-seeds", type=int, default=2)
-    parser.add_argument("--folders", nargs="+", default=list(FOLDERS), help="folders of run folders (from the repository root)")
+    parser.add_argument("--folders", nargs="+", default=list(FOLDERS), help="run folders' folders, from the repo root")
     args = parser.parse_args(argv)
     root = Path(__file__).resolve().parent.parent
     atomic_write(args.out, table(root, args.samples, args.min_seeds, tuple(f.rstrip("/") for f in args.folders)))

@@ -1,0 +1,94 @@
+"""The trial scripts under ``results/`` build the command their README quotes.
+
+``results/image-100k/run.sh`` composes each arm's reward options from parts (threshold, stage rule,
+fine-tuning); a fake CLIPMOTION that prints its arguments and fails stands in for the real one, so
+the script stops before it trains, writes a wall time or commits anything.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def fake_cli(tmp_path) -> Path:
+    cli = tmp_path / "clipmotion"
+    cli.write_text('#!/bin/bash\nprintf "%s\\n" "$@"\nexit 1\n')
+    cli.chmod(0o755)
+    return cli
+
+
+def run_sh(fake_cli: Path, results: Path, task: str, reward: str, arm: str, seed: int = 0):
+    return subprocess.run(
+        ["bash", "results/image-100k/run.sh", str(fake_cli), task, reward, arm, str(seed)],
+        cwd=REPO, capture_output=True, text=True, env={"PATH": "/usr/bin:/bin", "RESULTS": str(results)},
+    )  # fmt: skip
+
+
+def options(stdout: str) -> dict[str, str]:
+    """The ``--reward-option key=value`` pairs of the printed command line, and ``--out``."""
+    args = stdout.splitlines()
+    found = dict(a.split("=", 1) for p, a in zip(args[:-1], args[1:], strict=True) if p == "--reward-option")
+    return {**found, "out": args[args.index("--out") + 1]}
+
+
+def test_gate_confirm_arms_take_the_streak_from_their_name(fake_cli, tmp_path):
+    """gate-confirm3-refresh: the gate of the committed calibration, advance=next, 3 in a row, the
+    motion model fine-tuned; in its own folder. Nothing is written when the trial fails."""
+    done = run_sh(fake_cli, tmp_path / "res", "drawer-open-v3", "motion-image-progress", "gate-confirm3-refresh", 2)
+    assert done.returncode == 1, done.stderr
+    got = options(done.stdout)
+    gate = json.loads((REPO / "results/image-gate/drawer-open-v3-gate.json").read_text())["gates"][0]["thresholds"]
+    chosen = REPO / "results/vision-agents/drawer-open-v3/confident-motion-image-eval/metrics.json"
+    assert json.loads(got["gate"]) == gate
+    assert float(got["min_confidence"]) == json.loads(chosen.read_text())["min_confidence"]["value"]
+    assert (got["confirm"], got["advance"], got["refresh_steps"], got["refresh_lr"]) == ("3", "next", "100", "1e-4")
+    assert got["potential"] == "models/agents/drawer-open-v3/potential.safetensors"
+    assert got["out"] == f"{tmp_path}/res/gate-confirm3-refresh/runs/drawer-open-v3/motion-image-progress/seed2"
+    assert not (tmp_path / "res").exists()  # no wall time for a trial that did not finish
+
+    plain = options(run_sh(fake_cli, tmp_path, "drawer-open-v3", "motion-image-progress", "gate-confirm").stdout)
+    assert (plain["confirm"], plain["refresh_steps"]) == ("5", "0") and "refresh_lr" not in plain
+
+
+@pytest.mark.parametrize(
+    ("arm", "present", "absent"),
+    [
+        ("measure", {"refresh_steps": "0"}, ("min_confidence", "potential", "gate")),
+        ("refresh-often", {"refresh_steps": "20", "refresh_every": "2000"}, ("min_confidence",)),
+        ("adaptive-refresh", {"refresh_steps": "100", "refresh_confidence": "true"}, ("potential", "advance")),
+        ("stages-next", {"advance": "next", "refresh_steps": "0"}, ("potential", "gate", "confirm")),
+        ("gate-next-refresh", {"advance": "next", "refresh_steps": "100"}, ("confirm",)),
+    ],
+)
+def test_each_arm_gets_its_own_options(fake_cli, tmp_path, arm, present, absent):
+    reward = "motion-image-progress" if arm.startswith(("stages", "gate")) else "motion-image"
+    got = options(run_sh(fake_cli, tmp_path, "drawer-open-v3", reward, arm).stdout)
+    assert {k: got.get(k) for k in present} == present
+    assert not set(absent) & set(got)
+
+
+def test_unknown_arms_and_mismatched_rewards_are_refused(fake_cli, tmp_path):
+    bad = run_sh(fake_cli, tmp_path, "drawer-open-v3", "motion-image", "gate-confirm-often")
+    assert bad.returncode == 2 and "ARM must be measure," in bad.stderr and "gate-confirmM-refresh" in bad.stderr
+    wrong = run_sh(fake_cli, tmp_path, "drawer-open-v3", "motion-image", "gate-next")
+    assert wrong.returncode == 2 and "motion-image-progress reward's arm" in wrong.stderr
+
+
+def test_continuing_a_trial_needs_its_checkpoint(fake_cli, tmp_path):
+    """results/image-200k/continue.sh refuses a folder outside the image results and one whose
+    checkpoints are gone, before it copies anything."""
+    cont = ["bash", "results/image-200k/continue.sh", str(fake_cli)]
+    outside = subprocess.run([*cont, str(tmp_path)], cwd=REPO, capture_output=True, text=True)
+    assert outside.returncode == 2 and "must be a run folder under results/image-100k" in outside.stderr
+    gone = "results/image-100k/measure/runs/drawer-open-v3/zsrm/seed0"  # committed; its checkpoints are not
+    assert (REPO / gone / "metrics.csv").exists() and not (REPO / gone / "checkpoints").exists()
+    missing = subprocess.run([*cont, gone], cwd=REPO, capture_output=True, text=True)
+    assert missing.returncode == 2 and "no checkpoints/latest" in missing.stderr
+    assert not (REPO / "results/image-200k/measure/runs/drawer-open-v3").exists()
