@@ -228,6 +228,18 @@ def test_image_scoreboard_is_regenerated_from_committed_trials():
     assert rows["drawer-open-v3"][3] == "0.83 (n=3) `image-gate/gate-next`"  # 0.8 / 0.8 / 0.9 at 100K
 
 
+def test_200k_image_scoreboard_is_regenerated_from_committed_trials():
+    """results/image-200k/scoreboard.md: push-back's image trials continued to 200K against the state
+    trials of the same agent in results/progress-300k."""
+    folders = ("results/image-200k", "results/progress-300k")
+    assert "results/image-200k/scoreboard.md" in git_files(REPO, "results/image-200k")
+    text = results_script("results/image-scoreboard.py").table(REPO, 200_000, 2, folders)
+    assert text == (REPO / "results/image-200k/scoreboard.md").read_text()
+    rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in tables(text)[2:8]}
+    default, zsrm, image = rows["push-back-v3"][1:4]
+    assert (default, zsrm, image) == ("0.00 (n=3)", "0.00 (n=2) `image-200k/measure`", "0.00 (n=2) `image-200k/gate-confirm`")
+
+
 def test_image_scoreboard_verdicts():
     """Above both others: a win; equal to the higher: a tie; else who is ahead; no image arm with
     enough seeds is said so, not counted as a loss."""
