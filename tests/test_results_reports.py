@@ -237,7 +237,8 @@ def test_200k_image_scoreboard_is_regenerated_from_committed_trials():
     assert text == (REPO / "results/image-200k/scoreboard.md").read_text()
     rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in tables(text)[2:8]}
     default, zsrm, image = rows["push-back-v3"][1:4]
-    assert (default, zsrm, image) == ("0.00 (n=3)", "0.00 (n=2) `image-200k/measure`", "0.00 (n=2) `image-200k/gate-confirm`")
+    assert default == "0.00 (n=3)"  # progress-300k: 0.0 at every evaluation to 300K
+    assert (zsrm, image) == ("0.00 (n=2) `image-200k/measure`", "0.00 (n=2) `image-200k/gate-confirm`")
 
 
 def test_image_scoreboard_verdicts():
