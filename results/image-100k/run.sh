@@ -39,7 +39,7 @@
 #   ARM=gate-confirm  ARM=gate-next with confirm=CONFIRM (default 5): the stage moves only on the CONFIRM-th pair
 #                  in a row that the gated rule would move it on (results/image-gate/offline-push-back.md)
 #   ARM=gate-confirm-refresh  ARM=gate-confirm with ARM=gate-next-refresh's fine-tuning of the motion model
-#   ARM=gate-confirmM, ARM=gate-confirmM-refresh (M a number, e.g. gate-confirm3-refresh)  the same arms with
+#   ARM=gate-confirmM, ARM=gate-confirmM-refresh (M a digit 1-9, e.g. gate-confirm3-refresh)  the same arms with
 #                  confirm=M, in their own folder
 # STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated,
 # RESULTS (default results/image-100k) the folder the run folders and wall-times.txt go under.
@@ -55,7 +55,7 @@ case $ARM in
   rehearse) OPTS="$FINETUNE --reward-option refresh_rehearse=0.5 --reward-option refresh_rehearse_data=datasets/agents/$TASK" ;;
   refresh-pool) OPTS="$FINETUNE --reward-option refresh_capacity=100000" ;;
   refresh-often) OPTS="--reward-option refresh_steps=20 --reward-option refresh_lr=1e-4" EVERY=2000 ;;
-  confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next|gate-next|gate-next-refresh|gate-confirm|gate-confirm-refresh|gate-confirm[0-9]|gate-confirm[0-9]-refresh)
+  confident|confident-refresh|adaptive-refresh|stages|potential|stages-next|potential-next|gate-next|gate-next-refresh|gate-confirm|gate-confirm-refresh|gate-confirm[1-9]|gate-confirm[1-9]-refresh)
     # the rest are built from parts: the confidence threshold, then the stage tracker's rule, then the fine-tuning
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
@@ -73,7 +73,7 @@ print(json.dumps(g["thresholds"], separators=(",", ":")))' "results/image-gate/$
     case $ARM in gate-confirm*) OPTS="$OPTS --reward-option confirm=${M:-${CONFIRM:-5}}" ;; esac
     case $ARM in *-refresh) OPTS="$OPTS $FINETUNE" ;; *) OPTS="$OPTS --reward-option refresh_steps=0" ;; esac
     [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh, gate-confirm, gate-confirm-refresh, gate-confirmM or gate-confirmM-refresh (M in 0-9), got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh, gate-confirm, gate-confirm-refresh, gate-confirmM or gate-confirmM-refresh (M in 1-9), got $ARM" >&2; exit 2 ;;
 esac
 if case $ARM in stages*|potential*|gate*) true ;; *) false ;; esac && [ "$REWARD" != motion-image-progress ]; then
   echo "ARM=$ARM is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
