@@ -2,10 +2,11 @@
 # Continue a finished 100K image-reward trial (results/image-100k/run.sh) to STEPS samples in
 # results/image-200k, its 100K folder left as committed: the trial's config.json, metrics.csv,
 # refresh.csv and last checkpoint (agent, replay buffer, sampler, the reward's own state) are
-# copied to the same place under results/image-200k, and `clipmotion train --resume` goes on
-# from there with the same config (only `steps` grows; buffer_size 0 keeps every sample, the
-# exploration noise stays at its final std after std_decay_samples). The checkpoint must be
-# there (the ignored checkpoints/ folder of the run), else this stops before touching anything.
+# copied to the same place under results/image-200k (results/continue-trial.sh, BUFFER_SIZE=keep),
+# and `clipmotion train --resume` goes on from there with the same config (only `steps` grows;
+# buffer_size 0 keeps every sample, the exploration noise stays at its final std after
+# std_decay_samples). The checkpoint must be there (the ignored checkpoints/ folder of the run),
+# else this stops before touching anything.
 #
 #   results/image-100k/measure/runs/T/R/seedS  -> results/image-200k/measure/runs/T/R/seedS
 #   results/image-gate/ARM/runs/T/R/seedS      -> results/image-200k/ARM/runs/T/R/seedS
@@ -23,10 +24,8 @@ latest=$(cat "$FROM/checkpoints/latest")
 RESULTS=results/image-200k
 TO=$RESULTS/${FROM#results/*/}
 [ -e "$TO" ] && { echo "$TO exists: remove it to start the continuation again" >&2; exit 2; }
-mkdir -p "$TO.partial/checkpoints"
-cp "$FROM/config.json" "$FROM/metrics.csv" "$TO.partial/"
-[ -f "$FROM/refresh.csv" ] && cp "$FROM/refresh.csv" "$TO.partial/"
-cp -r "$FROM/checkpoints/$latest" "$FROM/checkpoints/latest" "$TO.partial/checkpoints/"
+rm -rf "$TO.partial"   # what a copy that stopped halfway left
+BUFFER_SIZE=keep bash results/continue-trial.sh "$FROM" "$TO.partial" > /dev/null   # the config as it ran
 mv "$TO.partial" "$TO"   # whole or not at all
 echo "$TO: continued from $FROM at $latest"
 start=$(date +%s)
