@@ -1202,6 +1202,46 @@ def test_image_progress_reuses_the_stage_trackers_scores_for_its_episode_batch(t
     assert calls == [10]
 
 
+def test_potential_loss_step_term_charges_neighbours_wrong_by_different_amounts():
+    """With ``pair_weight`` λ the loss adds λ · mean((Δψ̂ − Δψ)² / E[Δψ²]) over the pairs: an error
+    shared by both frames of a pair costs the frame term only, one that flips between them costs more."""
+    from clipmotion.vision.potential import PotentialConfig, potential_loss
+
+    y = torch.tensor([[0.2, 0.5], [0.3, 0.1], [0.25, 0.5], [0.3, 0.3]])  # pairs (0, 2) and (1, 3)
+    shared = y + 0.1  # both frames of a pair 0.1 too high: the steps are right
+    assert potential_loss(shared, y, 0.0).item() == pytest.approx(0.01)
+    assert potential_loss(shared, y, 5.0).item() == pytest.approx(0.01)
+    flipped = y + torch.tensor([[0.1], [0.1], [-0.1], [-0.1]])  # each step 0.2 too low, the frames as far off
+    scale = torch.tensor([0.5, 2.0])
+    assert potential_loss(flipped, y, 0.0).item() == pytest.approx(0.01)
+    expected = 0.01 + 3.0 * (0.04 / scale).mean().item()
+    assert potential_loss(flipped, y, 3.0, scale).item() == pytest.approx(expected)
+    with pytest.raises(ValueError, match="even number of rows"):
+        potential_loss(flipped[:3], y[:3], 1.0)
+    for bad in (-1.0, float("nan"), True):
+        with pytest.raises(ValueError, match="pair_weight must be a number >= 0"):
+            PotentialConfig(pair_weight=bad)
+    with pytest.raises(ValueError, match="needs batch_size >= 2"):
+        PotentialConfig(pair_weight=1.0, batch_size=1)
+
+
+def test_train_potential_with_a_step_term_fits_the_steps_better(potential, data_dir, tmp_path):
+    """``--pair-weight``: the same training with the step term; the card records λ, and the
+    within-stage shaping reward (the ψ̂ differences) is closer to the state's than without it."""
+    from clipmotion.vision.potential import load_potential, metrics_path
+
+    out = tmp_path / "psi-pairs.safetensors"
+    code = main(["train-potential", "--task", TASK.name, "--data", str(data_dir), "--heldout", str(data_dir),
+                 "--out", str(out), "--image-size", str(SIZE), "--epochs", "4", "--batch-size", "32",
+                 "--val-fraction", str(VAL), "--threads", "1", "--no-progress", "--pair-weight", "1"])  # fmt: skip
+    assert code == 0
+    _, card = load_potential(out, TASK)
+    assert card.training["config"]["pair_weight"] == 1.0
+    plain, pairs = (json.loads(metrics_path(p).read_text())["heldout"]["within"] for p in (potential, out))
+    assert pairs["transitions"] == plain["transitions"] > 0
+    assert pairs["mae"] < plain["mae"]
+
+
 def test_train_potential_writes_the_stage_gate_where_real_motions_begin(potential, data_dir):
     """``gate.thresholds[k]``: the 5% quantile of ψ̂_k(o') over the pairs where the state labeller first
     calls motion k + 1 in each training episode — computed here by hand from the frames."""

@@ -33,6 +33,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the initialisation and the batches (0)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     p.add_argument(
+        "--pair-weight",
+        type=float,
+        default=0.0,
+        help="weight of the step term: batches of consecutive frame pairs, their psi-hat differences fitted "
+        "to psi's, normalised by its mean square (0: frames only, the default)",
+    )
+    p.add_argument(
         "--target-option",
         action="append",
         default=[],
@@ -66,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         threads=args.threads,
         targets=targets,
+        pair_weight=args.pair_weight,
     )
     metrics = train_potential(
         task,

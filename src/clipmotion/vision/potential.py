@@ -158,6 +158,13 @@ class PotentialConfig:
     threads: int | None = None
     targets: dict[str, Any] = field(default_factory=dict)
     """``motion-progress`` options of the targets (:data:`TARGET_OPTIONS`); the reward's defaults if empty."""
+    pair_weight: float = 0.0
+    """λ of the step term (0: frames only). With λ > 0 every batch is ``batch_size / 2`` pairs of
+    consecutive frames ``(o, o')`` of one episode, and the loss adds
+    ``λ · mean_k((Δψ̂_k − Δψ_k)² / E[Δψ_k²])`` with ``Δ = ψ(o') − ψ(o)``: the within-stage reward is
+    that difference, about 25 times smaller than a frame's error (heldout ``within`` mae against
+    ``mean_state``), so a frame loss alone leaves it noise; the step term asks neighbouring frames to
+    be wrong by the same amount. Normalised by the step's mean square, λ = 1 weighs it like the frames."""
 
     def __post_init__(self) -> None:
         for key in ("epochs", "batch_size"):
@@ -166,6 +173,11 @@ class PotentialConfig:
                 raise ValueError(f"potential training: {key} must be an integer >= 1, got {value!r}")
         if not (isinstance(self.lr, int | float) and math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"potential training: lr must be a number > 0, got {self.lr!r}")
+        w = self.pair_weight
+        if isinstance(w, bool) or not isinstance(w, int | float) or not math.isfinite(w) or w < 0:
+            raise ValueError(f"potential training: pair_weight must be a number >= 0, got {w!r}")
+        if w > 0 and self.batch_size < 2:
+            raise ValueError(f"potential training: pair_weight > 0 needs batch_size >= 2, got {self.batch_size}")
         unknown = sorted(set(self.targets) - set(TARGET_OPTIONS))
         if unknown:
             raise ValueError(f"potential targets: unknown option(s) {unknown}; allowed: {', '.join(TARGET_OPTIONS)}")
@@ -291,6 +303,24 @@ def gate_thresholds(model: ImagePotential, data: FrameSet, task: TaskSpec, quant
     return {"quantile": quantile, "thresholds": [round(t, 4) for t in thresholds], "counts": [len(v) for v in firsts]}
 
 
+def potential_loss(
+    pred: torch.Tensor, target: torch.Tensor, pair_weight: float = 0.0, step_scale: torch.Tensor | None = None
+) -> torch.Tensor:
+    """The training loss of ψ̂: the frames' mean squared error, and with ``pair_weight`` λ > 0 the
+    step term of :attr:`PotentialConfig.pair_weight`; then the ``2P`` rows are ``P`` pairs, the
+    first frames first (rows ``0..P-1`` are ``o``, ``P..2P-1`` their ``o'``), and ``step_scale`` is
+    ``(n + 1,)`` E[Δψ_k²] (ones if not given)."""
+    loss = F.mse_loss(pred, target)
+    if pair_weight <= 0:
+        return loss
+    if len(pred) % 2:
+        raise ValueError(f"a step term needs pairs: an even number of rows, got {len(pred)}")
+    half = len(pred) // 2
+    step_hat, step = pred[half:] - pred[:half], target[half:] - target[:half]
+    scale = torch.ones(pred.shape[1]) if step_scale is None else step_scale
+    return loss + pair_weight * ((step_hat - step) ** 2 / scale).mean()
+
+
 def train_potential(
     task: TaskSpec,
     data_dir: str | Path,
@@ -321,6 +351,10 @@ def train_potential(
         with quiet_open_clip():
             model = ImagePotential.build(model_cfg, train.render, task.n + 1, pretrained)
         y = torch.from_numpy(potential_targets(task, train.states, config.targets))
+        pairs = train.pairs()
+        if config.pair_weight > 0 and len(pairs) == 0:
+            raise ValueError(f"{data_dir}: pair_weight > 0 needs episodes of at least two frames in the training split")
+        step_scale = ((y[pairs + 1] - y[pairs]) ** 2).mean(0).clamp_min(1e-8) if len(pairs) else None
         steps_per_epoch = max(1, len(train) // config.batch_size)
         total = steps_per_epoch * config.epochs
         opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
@@ -330,11 +364,18 @@ def train_potential(
         bar = tqdm(total=total, desc=f"potential {task.name}", unit="step", disable=not progress)
         for epoch in range(config.epochs):
             model.train()
-            order = rng.permutation(len(train))
+            order = rng.permutation(len(pairs) if config.pair_weight > 0 else len(train))
             losses = []
             for s in range(steps_per_epoch):
-                idx = np.sort(order[s * config.batch_size : (s + 1) * config.batch_size])
-                loss = F.mse_loss(model(model.pixels(train.frames[idx])), y[idx])
+                if config.pair_weight > 0:
+                    half = config.batch_size // 2
+                    t = pairs[np.sort(order[(s * half) % len(order) :][:half])]
+                    rows = np.concatenate([t, t + 1])
+                    pred = model(model.pixels(train.frames[rows]))
+                    loss = potential_loss(pred, y[rows], config.pair_weight, step_scale)
+                else:
+                    idx = np.sort(order[s * config.batch_size : (s + 1) * config.batch_size])
+                    loss = F.mse_loss(model(model.pixels(train.frames[idx])), y[idx])
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
