@@ -57,6 +57,23 @@ def test_gate_confirm_arms_take_the_streak_from_their_name(fake_cli, tmp_path):
     assert (plain["confirm"], plain["refresh_steps"]) == ("5", "0") and "refresh_lr" not in plain
 
 
+def test_pairs_arms_read_the_potential_trained_with_the_step_term(fake_cli, tmp_path):
+    """gate-confirm-pairs: gate-confirm's options on potential-pairs, with the gate that its training
+    wrote (committed), not the plain potential's; in its own folder. A -pairs arm needs a potential."""
+    task = "push-back-v3"
+    got = options(run_sh(fake_cli, tmp_path, task, "motion-image-progress", "gate-confirm-pairs", 1).stdout)
+    folder = REPO / "results/vision-agents" / task
+    pairs, plain = (json.loads((folder / f"{n}-metrics.json").read_text()) for n in ("potential-pairs", "potential"))
+    assert json.loads(got["gate"]) == pairs["gate"]["thresholds"] != plain["gate"]["thresholds"]
+    assert got["potential"] == f"models/agents/{task}/potential-pairs.safetensors"
+    chosen = json.loads((folder / "confident-motion-image-eval/metrics.json").read_text())["min_confidence"]["value"]
+    assert float(got["min_confidence"]) == chosen
+    assert (got["confirm"], got["advance"], got["refresh_steps"]) == ("5", "next", "0")
+    assert got["out"] == f"{tmp_path}/gate-confirm-pairs/runs/{task}/motion-image-progress/seed1"
+    bad = run_sh(fake_cli, tmp_path, task, "motion-image", "measure-pairs")
+    assert bad.returncode == 2 and "with -pairs" in bad.stderr
+
+
 @pytest.mark.parametrize(
     ("arm", "present", "absent"),
     [

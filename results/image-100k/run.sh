@@ -41,6 +41,9 @@
 #   ARM=gate-confirm-refresh  ARM=gate-confirm with ARM=gate-next-refresh's fine-tuning of the motion model
 #   ARM=gate-confirmM, ARM=gate-confirmM-refresh (M a digit 1-9, e.g. gate-confirm3-refresh)  the same arms with
 #                  confirm=M, in their own folder
+#   ARM=<potential or gate arm>-pairs (e.g. gate-confirm-pairs)  that arm on the potential trained with the step term
+#                  (models/agents/TASK/potential-pairs.safetensors, results/vision-agents/potential.sh with
+#                  PAIR_WEIGHT), its gate the one that training wrote (results/vision-agents/TASK/potential-pairs-metrics.json)
 # STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated,
 # RESULTS (default results/image-100k) the folder the run folders and wall-times.txt go under.
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
@@ -48,8 +51,10 @@
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
 set -euo pipefail
 CM=$1 TASK=$2 REWARD=$3 ARM=$4 SEED=${5:-0}
+PSI=potential BASE=$ARM   # BASE: the arm without its -pairs suffix, PSI: the potential it reads
+case $ARM in potential*-pairs|gate-*-pairs) PSI=potential-pairs BASE=${ARM%-pairs} ;; esac
 FINETUNE="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"   # ARM=refresh's fine-tuning
-case $ARM in
+case $BASE in
   measure) OPTS="--reward-option refresh_steps=0" ;;
   refresh) OPTS=$FINETUNE ;;
   rehearse) OPTS="$FINETUNE --reward-option refresh_rehearse=0.5 --reward-option refresh_rehearse_data=datasets/agents/$TASK" ;;
@@ -60,22 +65,24 @@ case $ARM in
     CHOSEN=results/vision-agents/$TASK/confident-motion-image-eval/metrics.json
     P=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["min_confidence"]["value"])' "$CHOSEN")
     OPTS="--reward-option min_confidence=$P"
-    case $ARM in potential*|gate-*) OPTS="$OPTS --reward-option potential=models/agents/$TASK/potential.safetensors" ;; esac
-    case $ARM in *-next|*-next-refresh|gate-*) OPTS="$OPTS --reward-option advance=next" ;; esac
-    case $ARM in gate-*)
+    case $BASE in potential*|gate-*) OPTS="$OPTS --reward-option potential=models/agents/$TASK/$PSI.safetensors" ;; esac
+    case $BASE in *-next|*-next-refresh|gate-*) OPTS="$OPTS --reward-option advance=next" ;; esac
+    case $BASE in gate-*)
+      CALIBRATED=results/image-gate/$TASK-gate.json OWN=models/agents/$TASK/potential-metrics.json
+      [ "$PSI" = potential-pairs ] && CALIBRATED=none OWN=results/vision-agents/$TASK/potential-pairs-metrics.json
       GATE=$(python3 -c 'import json, os, sys
 calibrated, own = sys.argv[1:]
 g = json.load(open(calibrated))["gates"][0] if os.path.exists(calibrated) else json.load(open(own))["gate"]
-print(json.dumps(g["thresholds"], separators=(",", ":")))' "results/image-gate/$TASK-gate.json" "models/agents/$TASK/potential-metrics.json")
+print(json.dumps(g["thresholds"], separators=(",", ":")))' "$CALIBRATED" "$OWN")
       OPTS="$OPTS --reward-option gate=$GATE" ;;
     esac
-    M=${ARM#gate-confirm}; M=${M%-refresh}   # the M of ARM=gate-confirmM[-refresh]
-    case $ARM in gate-confirm*) OPTS="$OPTS --reward-option confirm=${M:-${CONFIRM:-5}}" ;; esac
-    case $ARM in *-refresh) OPTS="$OPTS $FINETUNE" ;; *) OPTS="$OPTS --reward-option refresh_steps=0" ;; esac
-    [ "$ARM" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh, gate-confirm, gate-confirm-refresh, gate-confirmM or gate-confirmM-refresh (M in 1-9), got $ARM" >&2; exit 2 ;;
+    M=${BASE#gate-confirm}; M=${M%-refresh}   # the M of ARM=gate-confirmM[-refresh]
+    case $BASE in gate-confirm*) OPTS="$OPTS --reward-option confirm=${M:-${CONFIRM:-5}}" ;; esac
+    case $BASE in *-refresh) OPTS="$OPTS $FINETUNE" ;; *) OPTS="$OPTS --reward-option refresh_steps=0" ;; esac
+    [ "$BASE" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
+  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh, gate-confirm, gate-confirm-refresh, gate-confirmM or gate-confirmM-refresh (M in 1-9), a potential or gate arm with -pairs, got $ARM" >&2; exit 2 ;;
 esac
-if case $ARM in stages*|potential*|gate*) true ;; *) false ;; esac && [ "$REWARD" != motion-image-progress ]; then
+if case $BASE in stages*|potential*|gate*) true ;; *) false ;; esac && [ "$REWARD" != motion-image-progress ]; then
   echo "ARM=$ARM is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
 fi
 MODEL=${REWARD/motion-image-progress/motion-image}   # it scores with the motion-image model
