@@ -984,6 +984,10 @@ def test_image_progress_trains_evaluates_and_resumes_with_the_models_stage(train
     same, ahead, behind = (float(v) for v in cells[5].split(" / "))
     assert same + ahead + behind == pytest.approx(1.0, abs=0.015)
     assert "unwanted" in cells[4] or "reach" in cells[4]
+    assert cells[6] == "—"  # no image potential in this run
+    values = np.array([[0.0, 0.5], [0.1, 0.5], [0.3, 0.6], [0.3, 0.9]])  # 4 frames, 2 stages
+    # stage after each step: 0, then 1 (the step that moves it is not within a stage), then 1
+    np.testing.assert_allclose(module.within_stage_steps(values, np.array([0, 1, 1])), [0.1, 0.3])
 
 
 def test_image_progress_in_the_gym_wrapper_pays_its_stage_and_labels_the_raw_state(trained):

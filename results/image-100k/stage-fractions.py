@@ -11,6 +11,10 @@ running maximum of the state labels, the stage of `motion-progress`, whatever th
 rule: the state labeller may skip a motion, slide on plate-slide-side, that the image model
 does not) — the fraction of steps where they agree, where the image
 stage is ahead (the model advanced on a pair the labeller did not call that motion) and behind.
+For a run with an image potential ψ̂ (option `potential`), one more cell: ψ̂ where the agent goes — over
+its steps that stay in one state stage k, the within-stage shaping ψ_k(s') − ψ_k(s) of the states
+(motion-progress's ψ, the potential's training targets) against ψ̂_k(o') − ψ̂_k(o) of the frames the agent
+saw: their means per step and their correlation.
 
 Usage: PYTHONPATH=src python results/image-100k/stage-fractions.py OUT.md RUN_DIR...
 """
@@ -35,8 +39,18 @@ from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
 from clipmotion.files import atomic_write  # noqa: E402
 from clipmotion.rewards import MotionLabeller  # noqa: E402
 from clipmotion.tasks import load_task  # noqa: E402
+from clipmotion.vision.potential import potential_targets  # noqa: E402
 
 EPISODES, STEPS = 5, 500
+
+
+def within_stage_steps(values: np.ndarray, stage: np.ndarray) -> np.ndarray:
+    """``values[t + 1, k] − values[t, k]`` for the steps ``t`` that stay in one stage ``k``: ``values`` is
+    ``(T + 1, n + 1)`` (a potential per frame and stage), ``stage`` ``(T,)`` the stage after each step
+    (the one before step 0 is 0)."""
+    before = np.concatenate([[0], stage[:-1]])
+    t = np.flatnonzero(before == stage)
+    return values[t + 1, stage[t]] - values[t, stage[t]]
 
 
 def row(run_dir: Path) -> str:
@@ -54,13 +68,22 @@ def row(run_dir: Path) -> str:
     counts = np.zeros(task.n + 1, dtype=int)
     agree = ahead = behind = 0
     success = 0
+    potential = getattr(reward, "potential", None)
+    within_state, within_image = [], []  # ψ and ψ̂ steps inside one state stage (runs with a potential)
     try:
         for i in range(EPISODES):
-            steps = run_episode(env, lambda obs, _t: agent.act(obs, state["samples"], eval_mode=True), seed=i)
+            render_fn = env.render if potential is not None else None  # the frame just scored: no new render
+            act = lambda obs, _t: agent.act(obs, state["samples"], eval_mode=True)  # noqa: E731
+            steps = run_episode(env, act, seed=i, render_fn=render_fn)
             raw, image_stage = reward.split(steps.observations)
             labels = labeller.labels(raw[:-1], raw[1:])
             counts += np.bincount(labels, minlength=task.n + 1)
             state_stage = np.maximum.accumulate(labels)  # motion-progress's stage, whatever the run's advance
+            if potential is not None:
+                targets = reward.potential_card.training["config"].get("targets", {})
+                psi, psi_hat = potential_targets(task, raw, targets), potential.predict(np.stack(steps.frames))
+                within_state.append(within_stage_steps(psi, state_stage))
+                within_image.append(within_stage_steps(psi_hat, state_stage))
             agree += int((image_stage[1:] == state_stage).sum())
             ahead += int((image_stage[1:] > state_stage).sum())
             behind += int((image_stage[1:] < state_stage).sum())
@@ -72,10 +95,15 @@ def row(run_dir: Path) -> str:
     if getattr(reward, "confirm", 1) > 1:
         rule += f", {reward.confirm} in a row"
     fractions = ", ".join(f"{task.label_name(k)} {100 * c / total:.0f}%" for k, c in enumerate(counts) if c)
+    psi_cell = "—"
+    if potential is not None:
+        a, b = np.concatenate(within_state), np.concatenate(within_image)
+        corr = f"{np.corrcoef(a, b)[0, 1]:.2f}" if len(a) > 1 and a.std() > 0 and b.std() > 0 else "-"
+        psi_cell = f"{a.mean():+.4f} / {b.mean():+.4f}, corr {corr} ({len(a)} steps)"
     return (
         f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples']} | {rule} "
         f"| {100 * success // EPISODES}% "
-        f"| {fractions} | {agree / total:.2f} / {ahead / total:.2f} / {behind / total:.2f} |"
+        f"| {fractions} | {agree / total:.2f} / {ahead / total:.2f} / {behind / total:.2f} | {psi_cell} |"
     )
 
 
@@ -95,10 +123,12 @@ def main() -> None:
         "model's labels, by the run's *advance* rule: `any`, the running maximum; `next`, one stage at a time; "
         "with a gate, only where ψ̂ agrees; *m in a row*, only on the m-th such pair in a row) "
         "equals / is ahead of / is behind the state labeller's running maximum (the stage of `motion-progress`).",
+        "*ψ̂ within a stage*: for a run with an image potential, over its steps inside one state stage k, the mean "
+        "per step of ψ_k(s') − ψ_k(s) (states) / ψ̂_k(o') − ψ̂_k(o) (the frames it saw), and their correlation.",
         "",
         "| run | samples | advance | success | steps per motion (state labeller) "
-        "| image stage vs state stage: same / ahead / behind |",
-        "|---|---|---|---|---|---|",
+        "| image stage vs state stage: same / ahead / behind | ψ̂ within a stage: state / image, corr |",
+        "|---|---|---|---|---|---|---|",
     ]
     header = len(lines)
     for run in runs:
