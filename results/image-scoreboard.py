@@ -8,15 +8,17 @@ evaluation. A *variant* is the reward and the folder its trial ran under (``imag
 
 Per task it writes the default reward's mean, the best ZSRM arm's and the best motion-image arm's
 (``motion-image`` or ``motion-image-progress``) among those with at least ``MIN_SEEDS`` seeds, and a
-verdict: *motion-image beats both* where that mean is above both others, *tie* where it equals the higher of
-them, else who is ahead. Taking the best of several arms flatters the image rewards (the table says so); a
+verdict: *motion-image beats both* where that mean is above both others by at least ``MARGIN`` (0.1), *tie*
+where it is within ``MARGIN`` of the higher of them, else who is ahead. An evaluation is 10 episodes, so 0.1
+is one more success per seed on average: one success in 20 episodes (0.05 over two seeds) is no win.
+Taking the best of several arms flatters the image rewards (the table says so); a
 second table lists every arm, seed by seed.
 
 ``--folders`` reads other folders in place of those two: the 200K board of ``results/image-200k`` (the
 push-back trials continued there) reads ``results/image-200k results/progress-300k`` (the state trials of
 the same agent, run to 300K).
 
-Usage: python results/image-scoreboard.py OUT [--samples N] [--min-seeds K] [--folders FOLDER...]
+Usage: python results/image-scoreboard.py OUT [--samples N] [--min-seeds K] [--margin M] [--folders FOLDER...]
 """
 
 from __future__ import annotations
@@ -86,23 +88,33 @@ def _reward(found: tuple[str, dict] | None) -> str:
     return f" {found[0].split(' (')[0]}" if found else ""
 
 
-def verdict(image: tuple | None, zsrm: tuple | None, default: tuple | None, tried: bool, min_seeds: int) -> str:
+MARGIN = 0.1
+"""How far above both others the image arm's mean must be to count as a win (one more success per seed)."""
+
+
+def verdict(
+    image: tuple | None, zsrm: tuple | None, default: tuple | None, tried: bool, min_seeds: int, margin: float = MARGIN
+) -> str:
     if image is None or default is None:
         return f"image arms with fewer than {min_seeds} seeds" if tried and default is not None else "not run"
     if zsrm is None:
         return "no ZSRM trial"
-    x, others = mean(image[1]), [mean(zsrm[1]), mean(default[1])]
-    if x > max(others):
+    x, top = mean(image[1]), max(mean(zsrm[1]), mean(default[1]))
+    if x - top >= margin - 1e-9:
         return "**motion-image beats both**"
-    if x == max(others):
+    if x == top:
         return "tie"
+    if abs(x - top) < margin:
+        return f"tie (within {margin:g})"
     return "default ahead" if mean(default[1]) >= mean(zsrm[1]) else "ZSRM ahead"
 
 
-def table(root: Path, samples: int = 100_000, min_seeds: int = 2, folders: tuple[str, ...] = FOLDERS) -> str:
+def table(
+    root: Path, samples: int = 100_000, min_seeds: int = 2, folders: tuple[str, ...] = FOLDERS, margin: float = MARGIN
+) -> str:
     rows = collect(root, samples, folders)
     k = f"{samples // 1000}K"
-    command = f"--samples {samples} --min-seeds {min_seeds}"
+    command = f"--samples {samples} --min-seeds {min_seeds}" + ("" if margin == MARGIN else f" --margin {margin:g}")
     if folders != FOLDERS:
         command += f" --folders {' '.join(folders)}"
     where = " and ".join(f"`{f}`" for f in folders)
@@ -113,7 +125,9 @@ def table(root: Path, samples: int = 100_000, min_seeds: int = 2, folders: tuple
         f"the committed `config.json` + `metrics.csv` files under {where}. "
         f"Each number: the mean over seeds of the success rate at {k}. *Best* arm: the highest mean among "
         f"the arms with at least {min_seeds} seeds, so the image columns are each the best of several tries "
-        "(the default's is one), which flatters them. Every image model is RANDOMLY INITIALISED (no "
+        "(the default's is one), which flatters them. *Beats both*: that mean at least "
+        f"{margin:g} above both others (an evaluation is 10 episodes: {margin:g} is one more success per seed); "
+        f"*tie (within {margin:g})*: closer than that. Every image model is RANDOMLY INITIALISED (no "
         "pretrained CLIP weights could be downloaded here).",
         "",
         "| task | default | best ZSRM arm | best motion-image arm | state motion reward | verdict |",
@@ -126,7 +140,7 @@ def table(root: Path, samples: int = 100_000, min_seeds: int = 2, folders: tuple
         zsrm, image = best(variants, ("zsrm",), min_seeds), best(variants, MOTION_IMAGE, min_seeds)
         state = best(variants, ("motion-progress",), 1) or best(variants, ("motion-state",), 1)
         tried = any(name.split(" (")[0] in MOTION_IMAGE for name in variants)
-        v = verdict(image, zsrm, default, tried, min_seeds)
+        v = verdict(image, zsrm, default, tried, min_seeds, margin)
         wins += v.startswith("**")
         lines.append(
             f"| {task} | {cell(default, False)} | {cell(zsrm)} | {cell(image)} | {cell(state, False)}{_reward(state)} "
@@ -152,10 +166,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("out", type=Path)
     parser.add_argument("--samples", type=int, default=100_000)
     parser.add_argument("--min-seeds", type=int, default=2)
+    parser.add_argument("--margin", type=float, default=MARGIN, help="a win's least lead over both others (0.1)")
     parser.add_argument("--folders", nargs="+", default=list(FOLDERS), help="run folders' folders, from the repo root")
     args = parser.parse_args(argv)
     root = Path(__file__).resolve().parent.parent
-    atomic_write(args.out, table(root, args.samples, args.min_seeds, tuple(f.rstrip("/") for f in args.folders)))
+    folders = tuple(f.rstrip("/") for f in args.folders)
+    atomic_write(args.out, table(root, args.samples, args.min_seeds, folders, args.margin))
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 

@@ -242,12 +242,16 @@ def test_200k_image_scoreboard_is_regenerated_from_committed_trials():
 
 
 def test_image_scoreboard_verdicts():
-    """Above both others: a win; equal to the higher: a tie; else who is ahead; no image arm with
-    enough seeds is said so, not counted as a loss."""
+    """At least 0.1 above both others: a win; equal to the higher or within 0.1 of it: a tie; else who
+    is ahead; no image arm with enough seeds is said so, not counted as a loss."""
     verdict = results_script("results/image-scoreboard.py").verdict
     arm = lambda *s: ("x (f)", dict(enumerate(s)))  # noqa: E731
     assert verdict(arm(0.5, 0.7), arm(0.0), arm(0.5), True, 2) == "**motion-image beats both**"
+    assert verdict(arm(0.1, 0.0), arm(0.0), arm(0.0), True, 2) == "tie (within 0.1)"  # one success in 20
+    assert verdict(arm(0.2, 0.0), arm(0.0), arm(0.0), True, 2) == "**motion-image beats both**"  # 0.1 ahead
+    assert verdict(arm(0.1, 0.0), arm(0.0), arm(0.0), True, 2, margin=0.0) == "**motion-image beats both**"
     assert verdict(arm(0.0, 0.0), arm(0.0), arm(0.0), True, 2) == "tie"
+    assert verdict(arm(0.9, 0.9), arm(0.0), arm(0.95), True, 2) == "tie (within 0.1)"
     assert verdict(arm(0.2, 0.2), arm(0.0), arm(0.9), True, 2) == "default ahead"
     assert verdict(arm(0.2, 0.2), arm(0.5), arm(0.3), True, 2) == "ZSRM ahead"
     assert verdict(None, arm(0.0), arm(0.3), True, 2) == "image arms with fewer than 2 seeds"
