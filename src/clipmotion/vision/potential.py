@@ -367,15 +367,14 @@ def train_potential(
             order = rng.permutation(len(pairs) if config.pair_weight > 0 else len(train))
             losses = []
             for s in range(steps_per_epoch):
-                if config.pair_weight > 0:
+                if config.pair_weight > 0:  # as many frames a step, so an epoch sees a random half of the pairs
                     half = config.batch_size // 2
                     t = pairs[np.sort(order[(s * half) % len(order) :][:half])]
-                    rows = np.concatenate([t, t + 1])
-                    pred = model(model.pixels(train.frames[rows]))
-                    loss = potential_loss(pred, y[rows], config.pair_weight, step_scale)
+                    rows = np.concatenate([t, t + 1])  # every o first, then their o'
                 else:
-                    idx = np.sort(order[s * config.batch_size : (s + 1) * config.batch_size])
-                    loss = F.mse_loss(model(model.pixels(train.frames[idx])), y[idx])
+                    rows = np.sort(order[s * config.batch_size : (s + 1) * config.batch_size])
+                pred = model(model.pixels(train.frames[rows]))
+                loss = potential_loss(pred, y[rows], config.pair_weight, step_scale)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
