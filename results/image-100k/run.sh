@@ -68,8 +68,10 @@ case $BASE in
     case $BASE in potential*|gate-*) OPTS="$OPTS --reward-option potential=models/agents/$TASK/$PSI.safetensors" ;; esac
     case $BASE in *-next|*-next-refresh|gate-*) OPTS="$OPTS --reward-option advance=next" ;; esac
     case $BASE in gate-*)
-      CALIBRATED=results/image-gate/$TASK-gate.json OWN=models/agents/$TASK/potential-metrics.json
-      [ "$PSI" = potential-pairs ] && CALIBRATED=none OWN=results/vision-agents/$TASK/potential-pairs-metrics.json
+      # a committed calibration (results/image-gate/calibrate.py, made on the plain potential) first, else the
+      # gate that the potential's own training wrote (potential.sh's committed copy of its metrics)
+      CALIBRATED="" OWN=results/vision-agents/$TASK/$PSI-metrics.json
+      [ "$PSI" = potential ] && CALIBRATED=results/image-gate/$TASK-gate.json
       GATE=$(python3 -c 'import json, os, sys
 calibrated, own = sys.argv[1:]
 g = json.load(open(calibrated))["gates"][0] if os.path.exists(calibrated) else json.load(open(own))["gate"]

@@ -39,7 +39,7 @@ from clipmotion.experiments.trainer import TrainConfig  # noqa: E402
 from clipmotion.files import atomic_write  # noqa: E402
 from clipmotion.rewards import MotionLabeller  # noqa: E402
 from clipmotion.tasks import load_task  # noqa: E402
-from clipmotion.vision.potential import potential_targets  # noqa: E402
+from clipmotion.vision.potential import card_targets, correlation, potential_targets  # noqa: E402
 
 EPISODES, STEPS = 5, 500
 
@@ -70,9 +70,10 @@ def row(run_dir: Path) -> str:
     success = 0
     potential = getattr(reward, "potential", None)
     within_state, within_image = [], []  # ψ and ψ̂ steps inside one state stage (runs with a potential)
+    targets = card_targets(reward.potential_card) if potential is not None else {}
+    render_fn = env.render if potential is not None else None  # the frame just scored: no new render
     try:
         for i in range(EPISODES):
-            render_fn = env.render if potential is not None else None  # the frame just scored: no new render
             act = lambda obs, _t: agent.act(obs, state["samples"], eval_mode=True)  # noqa: E731
             steps = run_episode(env, act, seed=i, render_fn=render_fn)
             raw, image_stage = reward.split(steps.observations)
@@ -80,7 +81,6 @@ def row(run_dir: Path) -> str:
             counts += np.bincount(labels, minlength=task.n + 1)
             state_stage = np.maximum.accumulate(labels)  # motion-progress's stage, whatever the run's advance
             if potential is not None:
-                targets = reward.potential_card.training["config"].get("targets", {})
                 psi, psi_hat = potential_targets(task, raw, targets), potential.predict(np.stack(steps.frames))
                 within_state.append(within_stage_steps(psi, state_stage))
                 within_image.append(within_stage_steps(psi_hat, state_stage))
@@ -98,8 +98,8 @@ def row(run_dir: Path) -> str:
     psi_cell = "—"
     if potential is not None:
         a, b = np.concatenate(within_state), np.concatenate(within_image)
-        corr = f"{np.corrcoef(a, b)[0, 1]:.2f}" if len(a) > 1 and a.std() > 0 and b.std() > 0 else "-"
-        psi_cell = f"{a.mean():+.4f} / {b.mean():+.4f}, corr {corr} ({len(a)} steps)"
+        r = correlation(a, b)
+        psi_cell = f"{a.mean():+.4f} / {b.mean():+.4f}, corr {'-' if r is None else f'{r:.2f}'} ({len(a)} steps)"
     return (
         f"| {run_dir.as_posix().split('results/', 1)[-1]} | {state['samples']} | {rule} "
         f"| {100 * success // EPISODES}% "

@@ -18,7 +18,7 @@ import torch
 
 from clipmotion.files import atomic_write
 from clipmotion.tasks import load_task
-from clipmotion.vision.potential import load_potential, potential_metrics, read_frames
+from clipmotion.vision.potential import card_targets, load_potential, potential_metrics, read_frames
 
 
 def _num(value: float | None, fmt: str) -> str:
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         data = read_frames(data_dir, task, "all")
         for ckpt in args.models:
             model, card = load_potential(ckpt, task)
-            m = potential_metrics(model, data, task, card.training["config"].get("targets", {}))
+            m = potential_metrics(model, data, task, card_targets(card))
             sh, wi = m["shaping"], m["within"]
             lines.append(
                 f"| `{ckpt}` | `{data_dir}` | {m['frames']} | {m['mae']:.3f}, {_num(m['r2'], '.2f')} "

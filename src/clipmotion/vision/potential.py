@@ -119,6 +119,11 @@ def potential_targets(task: TaskSpec, states: np.ndarray, options: dict[str, Any
 
 
 # ---------------------------------------------------------------------------- checkpoints
+def card_targets(card: ModelCard) -> dict[str, Any]:
+    """The ``motion-progress`` options a potential's targets were made with (its card's training config)."""
+    return dict(card.training.get("config", {}).get("targets", {}))
+
+
 def save_potential(path: str | Path, model: ImagePotential, card: ModelCard) -> None:
     state = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
     Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -232,6 +237,11 @@ def read_frames(
     )
 
 
+def correlation(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Pearson's r of two series, ``None`` where it is undefined (fewer than two values, or one constant)."""
+    return float(np.corrcoef(a, b)[0, 1]) if len(a) > 1 and a.std() > 0 and b.std() > 0 else None
+
+
 def potential_metrics(
     model: ImagePotential, data: FrameSet, task: TaskSpec, targets: dict[str, Any] | None = None
 ) -> dict[str, Any]:
@@ -252,16 +262,13 @@ def potential_metrics(
     r, r_hat = phi[t + 1] - phi[t], phi_hat[t + 1] - phi_hat[t]
     within = data.stages[t + 1] == data.stages[t]
 
-    def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
-        return float(np.corrcoef(a, b)[0, 1]) if len(a) > 1 and a.std() > 0 and b.std() > 0 else None
-
     def _rewards(mask: np.ndarray) -> dict[str, Any]:
         return {
             "transitions": int(mask.sum()),
             "mean_state": float(r[mask].mean()) if mask.any() else None,
             "mean_image": float(r_hat[mask].mean()) if mask.any() else None,
             "mae": float(np.abs(r_hat[mask] - r[mask]).mean()) if mask.any() else None,
-            "corr": _corr(r[mask], r_hat[mask]),
+            "corr": correlation(r[mask], r_hat[mask]),
         }
 
     ss_res, ss_tot = float(((pred - psi) ** 2).sum()), float(((psi - psi.mean(0)) ** 2).sum())
@@ -271,7 +278,7 @@ def potential_metrics(
         "mae": float(np.abs(pred - psi).mean()),
         "mae_per_stage": [float(v) for v in np.abs(pred - psi).mean(0)],
         "r2": 1.0 - ss_res / ss_tot if ss_tot > 0 else None,
-        "at_stage": {"mae": float(np.abs(at_hat - at).mean()), "corr": _corr(at, at_hat)},
+        "at_stage": {"mae": float(np.abs(at_hat - at).mean()), "corr": correlation(at, at_hat)},
         "shaping": _rewards(np.ones(len(t), dtype=bool)),
         "within": _rewards(within),
     }
@@ -354,7 +361,7 @@ def train_potential(
         pairs = train.pairs()
         if config.pair_weight > 0 and len(pairs) == 0:
             raise ValueError(f"{data_dir}: pair_weight > 0 needs episodes of at least two frames in the training split")
-        step_scale = ((y[pairs + 1] - y[pairs]) ** 2).mean(0).clamp_min(1e-8) if len(pairs) else None
+        step_scale = ((y[pairs + 1] - y[pairs]) ** 2).mean(0).clamp_min(1e-8) if config.pair_weight > 0 else None
         steps_per_epoch = max(1, len(train) // config.batch_size)
         total = steps_per_epoch * config.epochs
         opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
