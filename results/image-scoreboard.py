@@ -100,7 +100,7 @@ def verdict(
     if zsrm is None:
         return "no ZSRM trial"
     x, top = mean(image[1]), max(mean(zsrm[1]), mean(default[1]))
-    if x - top >= margin - 1e-9:
+    if x > top and x - top >= margin - 1e-9:  # a lead, and at least the margin (1e-9: float sums)
         return "**motion-image beats both**"
     if x == top:
         return "tie"

@@ -251,6 +251,7 @@ def test_image_scoreboard_verdicts():
     assert verdict(arm(0.2, 0.0), arm(0.0), arm(0.0), True, 2) == "**motion-image beats both**"  # 0.1 ahead
     assert verdict(arm(0.1, 0.0), arm(0.0), arm(0.0), True, 2, margin=0.0) == "**motion-image beats both**"
     assert verdict(arm(0.0, 0.0), arm(0.0), arm(0.0), True, 2) == "tie"
+    assert verdict(arm(0.0, 0.0), arm(0.0), arm(0.0), True, 2, margin=0.0) == "tie"  # no margin: still no lead
     assert verdict(arm(0.9, 0.9), arm(0.0), arm(0.95), True, 2) == "tie (within 0.1)"
     assert verdict(arm(0.2, 0.2), arm(0.0), arm(0.9), True, 2) == "default ahead"
     assert verdict(arm(0.2, 0.2), arm(0.5), arm(0.3), True, 2) == "ZSRM ahead"
