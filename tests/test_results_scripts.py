@@ -74,6 +74,23 @@ def test_pairs_arms_read_the_potential_trained_with_the_step_term(fake_cli, tmp_
     assert bad.returncode == 2 and "with -pairs" in bad.stderr
 
 
+def test_psi_arms_fine_tune_the_potential_too(fake_cli, tmp_path):
+    """gate-confirm3-refresh-pairs-psi: gate-confirm3-refresh-pairs's options (the step-term potential and
+    its gate, the motion model fine-tuned) plus psi-hat's refresh; without -psi there is none. -psi is a
+    potential or gate arm's suffix only."""
+    task = "push-back-v3"
+    psi = options(run_sh(fake_cli, tmp_path, task, "motion-image-progress", "gate-confirm3-refresh-pairs-psi").stdout)
+    plain = options(run_sh(fake_cli, tmp_path, task, "motion-image-progress", "gate-confirm3-refresh-pairs").stdout)
+    assert (psi["potential_refresh_steps"], psi["potential_refresh_lr"]) == ("100", "1e-4")
+    assert {k: v for k, v in psi.items() if not k.startswith("potential_refresh_") and k != "out"} == {
+        k: v for k, v in plain.items() if k != "out"}  # fmt: skip
+    assert psi["potential"] == f"models/agents/{task}/potential-pairs.safetensors" and psi["refresh_steps"] == "100"
+    assert psi["out"] == f"{tmp_path}/gate-confirm3-refresh-pairs-psi/runs/{task}/motion-image-progress/seed0"
+    assert not any(k.startswith("potential_refresh_") for k in plain)
+    bad = run_sh(fake_cli, tmp_path, task, "motion-image", "measure-psi")
+    assert bad.returncode == 2 and "-pairs and/or -psi" in bad.stderr
+
+
 @pytest.mark.parametrize(
     ("arm", "present", "absent"),
     [

@@ -1325,3 +1325,145 @@ def test_image_progress_gate_moves_the_stage_only_where_the_potential_agrees(tra
         np.testing.assert_allclose(r, shaping + paid, atol=1e-5)
         assert 0 < paid.sum() < len(paid) or tau in (0.0, 1.0)
     assert zero.gate == [0.0] * n
+
+
+# ---------------------------------------------------------------- on-policy refresh of the potential
+def _episode_batches(reward, data_dir, split: str = "val"):
+    """Each episode of ``data_dir``'s ``split`` as the sampler's batch: consecutive pairs with their real
+    states (the stage the state labeller tracked appended, as the agent would observe an image stage)."""
+    from clipmotion.vision.potential import read_frames
+
+    data = read_frames(data_dir, TASK, split, VAL, 0)
+    batches = []
+    for e in np.unique(data.episodes):
+        rows = np.flatnonzero(data.episodes == e)
+        aug = np.stack([reward.augment(data.states[r], int(data.stages[r])) for r in rows])
+        batches.append(Transitions(aug[:-1], aug[1:], frames=data.frames[rows[:-1]], next_frames=data.frames[rows[1:]]))
+    return batches
+
+
+def test_potential_refresh_measures_psi_on_the_agents_frames_then_fine_tunes_it(trained, potential, data_dir):
+    """``potential_refresh_steps``: every ``refresh_every`` samples ψ̂ is measured on the window's frames
+    against their states' ψ (before tuning), the window joins the pool, and ψ̂ is fine-tuned on it; the
+    batch that triggers a refresh keeps the rewards of the ψ̂ that scored it. Measured again on the same
+    frames, the tuned ψ̂ is closer to ψ. ``steps=0`` measures and leaves ψ̂ alone."""
+    from clipmotion.vision.potential import load_potential, potential_targets
+    from clipmotion.vision.potential_refresh import POTENTIAL_REFRESH_FIELDS
+
+    path, _, _ = trained
+    original, _ = load_potential(potential, TASK)
+    options = dict(potential=str(potential), refresh_every=1, refresh_steps=0)
+    plain = _image_progress(path, **options)
+    probe = _image_progress(path, **options, potential_refresh_steps=0)
+    batches = _episode_batches(plain, data_dir)
+    every = sum(len(b.obs) for b in batches)  # one refresh per pass over the episodes
+    log = data_dir.parent / "psi-refresh.csv"
+    tuned = _image_progress(path, potential=str(potential), refresh_every=every, refresh_steps=0,
+                            potential_refresh_steps=30, potential_refresh_batch_size=16, potential_refresh_lr=1e-4,
+                            potential_refresh_log=str(log))  # fmt: skip
+    assert tuned.fine_tunes and not plain.fine_tunes and not probe.fine_tunes
+    for b in batches:  # the first pass: paid by the untouched ψ̂, the refresh comes with the last batch
+        np.testing.assert_allclose(tuned.rewards(b), plain.rewards(b), atol=1e-6)
+    (first,) = tuned.potential_refresher.history
+    assert first["samples"] == first["pairs"] == first["pool"] == every and np.isfinite(first["loss"])
+    frames = np.concatenate([f for b in batches for f in (b.frames, b.next_frames)])  # both frames of each pair
+    states = np.concatenate([tuned.split(s)[0] for b in batches for s in (b.obs, b.next_obs)])
+    psi = potential_targets(TASK, states)
+    assert first["psi_mae"] == pytest.approx(np.abs(original.predict(frames) - psi).mean(), rel=1e-4)
+    changed = tuned.potential.state_dict()
+    assert any(not torch.equal(changed[k], v) for k, v in original.state_dict().items())
+    assert not np.allclose(tuned.rewards(batches[0]), plain.rewards(batches[0]), atol=1e-6)  # tuned from here on
+    for b in batches[1:]:
+        tuned.rewards(b)
+    second = tuned.potential_refresher.history[1]  # the same frames again, measured before the second tuning
+    assert second["psi_mae"] < first["psi_mae"], (second, first)
+    assert second["pool"] == 2 * every
+    assert log.read_text().splitlines()[0].split(",") == list(POTENTIAL_REFRESH_FIELDS)
+    assert len(log.read_text().splitlines()) == 1 + 2
+    assert first["within_pairs"] > 0 and -1 <= first["within_corr"] <= 1
+
+    for b in batches:  # measure only: a row per window, ψ̂ as it was, nothing kept in a pool
+        probe.rewards(b)
+    assert len(probe.potential_refresher.history) == len(batches) and probe.potential_refresher._frames == []
+    assert all(torch.equal(probe.potential.state_dict()[k], v) for k, v in original.state_dict().items())
+
+    # the refresh state: another copy of the reward takes it and pays as the tuned one does
+    state = tuned.refresh_state()
+    again = _image_progress(path, potential=str(potential), refresh_every=every, refresh_steps=0,
+                            potential_refresh_steps=30, potential_refresh_batch_size=16, potential_refresh_lr=1e-4,
+                            potential_refresh_log=str(log))  # fmt: skip
+    again.load_refresh_state(state)
+    np.testing.assert_allclose(again.rewards(batches[0]), tuned.rewards(batches[0]), atol=1e-6)
+    assert again.potential_refresher.history == tuned.potential_refresher.history
+    evaluator = _image_progress(path, potential=str(potential), refresh_every=every, refresh_steps=0,
+                                potential_refresh_steps=30)  # fmt: skip
+    evaluator.load_refreshed_weights(state)  # what `evaluate` does with a checkpoint's reward-0.pt
+    np.testing.assert_allclose(evaluator.rewards(batches[1]), tuned.rewards(batches[1]), atol=1e-6)
+    with pytest.raises(ValueError, match="has no potential refresh, the checkpointed refresh state a"):
+        plain.load_refresh_state(state)
+
+
+def test_potential_refresh_options_are_checked(trained, potential):
+    path, _, _ = trained
+    with pytest.raises(ValueError, match="give refresh_every=K as well"):
+        _image_progress(path, potential=str(potential), potential_refresh_steps=5)
+    with pytest.raises(ValueError, match=r"fine-tune ψ̂: give potential=CKPT"):
+        _image_progress(path, refresh_every=10, potential_refresh_steps=5)
+    with pytest.raises(ValueError, match=r"unknown image reward option\(s\) \['potential_refresh_every'\]"):
+        _image_progress(path, potential=str(potential), refresh_every=10, potential_refresh_every=5)
+    with pytest.raises(ValueError, match="potential_refresh_lr must be a number > 0"):
+        _image_progress(path, potential=str(potential), refresh_every=10, potential_refresh_lr=0)
+    with pytest.raises(ValueError, match="potential_refresh_steps must be an integer >= 0"):
+        _image_progress(path, potential=str(potential), refresh_every=10, potential_refresh_steps=-1)
+
+
+def test_a_run_with_potential_refresh_evaluates_and_resumes_with_the_tuned_psi(trained, potential, tmp_path):
+    """In a training run the sampler's reward tunes ψ̂; the evaluator's stage model (whose gate reads ψ̂)
+    and `evaluate` take the tuned ψ̂, the run writes potential-refresh.csv, and a run killed after its
+    checkpoint resumes into the run that was never stopped."""
+    import shutil
+
+    from clipmotion.agents import DDPGConfig
+    from clipmotion.experiments.trainer import TrainConfig, Trainer, evaluate_checkpoint
+    from clipmotion.vision.potential import load_potential
+
+    path, _, _ = trained
+    original = load_potential(potential, TASK)[0].state_dict()
+    options = {"model": str(path), "potential": str(potential), "advance": "next", "gate": [0.0] * TASK.n,
+               "refresh_every": 50, "refresh_steps": 0, "potential_refresh_steps": 3,
+               "potential_refresh_batch_size": 8, "potential_refresh_lr": 1e-3}  # fmt: skip
+    cfg = TrainConfig(task=TASK.name, reward="motion-image-progress", reward_options=options,
+                      steps=150, episode_steps=50, updates_per_episode=2, warmup_samples=50, batch_size=32,
+                      eval_every=100, eval_episodes=1, eval_horizon=30, eval_early_steps=10, keep_replay=2,
+                      agent=DDPGConfig(hidden_dim=16, feature_dim=8))  # fmt: skip
+    whole = Trainer.create(cfg, tmp_path / "whole")
+    try:
+        assert whole.syncs_stage_model
+        rows = whole.train()
+        tuned = whole.sampler.workers[0].reward_model.potential.state_dict()
+        evaluated = whole.reward_model.potential.state_dict()
+    finally:
+        whole.close()
+    assert any(not torch.equal(tuned[k], original[k]) for k in original)
+    assert all(torch.equal(evaluated[k], tuned[k]) for k in tuned)
+    log = (tmp_path / "whole" / "potential-refresh.csv").read_text().splitlines()
+    assert [line.split(",")[1] for line in log[1:]] == ["50", "100", "150"]
+    again = evaluate_checkpoint(tmp_path / "whole")
+    assert again["success_rate"] == rows[-1]["success_rate"]
+    assert again["env_return"] == pytest.approx(rows[-1]["env_return"])
+
+    crashed = tmp_path / "crashed"  # killed after its checkpoint at 100 samples
+    shutil.copytree(tmp_path / "whole", crashed)
+    shutil.rmtree(crashed / "checkpoints" / "ckpt-000000150")
+    (crashed / "checkpoints" / "latest").write_text("ckpt-000000100")
+    resumed = Trainer.resume(crashed)
+    assert len((crashed / "potential-refresh.csv").read_text().splitlines()) == 1 + 2  # cut back to the checkpoint
+    try:
+        resumed.train()
+        weights = resumed.sampler.workers[0].reward_model.potential.state_dict()
+    finally:
+        resumed.close()
+    assert all(torch.equal(weights[k], tuned[k]) for k in tuned)
+    assert (crashed / "potential-refresh.csv").read_text().splitlines() == log
+    strip = [{k: v for k, v in row.items() if k != "wall_s"} for row in whole.run.read_metrics()]
+    assert [{k: v for k, v in row.items() if k != "wall_s"} for row in resumed.run.read_metrics()] == strip

@@ -44,6 +44,10 @@
 #   ARM=<potential or gate arm>-pairs (e.g. gate-confirm-pairs)  that arm on the potential trained with the step term
 #                  (models/agents/TASK/potential-pairs.safetensors, results/vision-agents/potential.sh with
 #                  PAIR_WEIGHT), its gate the one that training wrote (results/vision-agents/TASK/potential-pairs-metrics.json)
+#   ARM=<potential or gate arm>[-pairs]-psi (e.g. gate-confirm3-refresh-pairs-psi)  that arm with psi-hat refreshed
+#                  too: at each refresh (every 10K samples) psi-hat is measured on the window's frames against their
+#                  states' psi, then takes 100 steps at lr 1e-4 on a pool of the agent's pairs (potential_refresh_steps,
+#                  vision/potential_refresh.py; log RUN_DIR/potential-refresh.csv)
 # STEPS (default 100000) sets the budget, EVAL_EVERY (default 10000) how often the agent is evaluated,
 # RESULTS (default results/image-100k) the folder the run folders and wall-times.txt go under.
 # The finished trial's config.json, metrics.csv and refresh.csv are committed.
@@ -51,8 +55,11 @@
 # Usage: bash results/image-100k/run.sh CLIPMOTION TASK REWARD ARM [SEED]
 set -euo pipefail
 CM=$1 TASK=$2 REWARD=$3 ARM=$4 SEED=${5:-0}
-PSI=potential BASE=$ARM   # BASE: the arm without its -pairs suffix, PSI: the potential it reads
-case $ARM in potential*-pairs|gate-*-pairs) PSI=potential-pairs BASE=${ARM%-pairs} ;; esac
+PSI=potential BASE=$ARM PSI_TUNE=""   # BASE: the arm without its suffixes, PSI: the potential it reads
+case $BASE in potential*-psi|gate-*-psi)   # PSI_TUNE: psi-hat fine-tuned on the agent's own frames
+  BASE=${BASE%-psi} PSI_TUNE="--reward-option potential_refresh_steps=100 --reward-option potential_refresh_lr=1e-4" ;;
+esac
+case $BASE in potential*-pairs|gate-*-pairs) PSI=potential-pairs BASE=${BASE%-pairs} ;; esac
 FINETUNE="--reward-option refresh_steps=100 --reward-option refresh_lr=1e-4"   # ARM=refresh's fine-tuning
 case $BASE in
   measure) OPTS="--reward-option refresh_steps=0" ;;
@@ -82,8 +89,9 @@ print(json.dumps(g["thresholds"], separators=(",", ":")))' "$CALIBRATED" "$OWN")
     case $BASE in gate-confirm*) OPTS="$OPTS --reward-option confirm=${M:-${CONFIRM:-5}}" ;; esac
     case $BASE in *-refresh) OPTS="$OPTS $FINETUNE" ;; *) OPTS="$OPTS --reward-option refresh_steps=0" ;; esac
     [ "$BASE" = adaptive-refresh ] && OPTS="$OPTS --reward-option refresh_confidence=true" ;;
-  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh, gate-confirm, gate-confirm-refresh, gate-confirmM or gate-confirmM-refresh (M in 1-9), a potential or gate arm with -pairs, got $ARM" >&2; exit 2 ;;
+  *) echo "ARM must be measure, refresh, rehearse, refresh-pool, refresh-often, confident, confident-refresh, adaptive-refresh, stages, potential, stages-next, potential-next, gate-next, gate-next-refresh, gate-confirm, gate-confirm-refresh, gate-confirmM or gate-confirmM-refresh (M in 1-9), a potential or gate arm with -pairs and/or -psi, got $ARM" >&2; exit 2 ;;
 esac
+OPTS="$OPTS $PSI_TUNE"
 if case $BASE in stages*|potential*|gate*) true ;; *) false ;; esac && [ "$REWARD" != motion-image-progress ]; then
   echo "ARM=$ARM is the motion-image-progress reward's arm, got REWARD=$REWARD" >&2; exit 2
 fi

@@ -91,9 +91,10 @@ def load_refreshed_weights(model: Any, checkpoint: Path) -> None:
         return
     file = Path(checkpoint) / REWARD_STATE.format(worker=0)
     state = read_checkpoint_file(file, load_reward_state)
-    if not isinstance(state.get("model"), dict):
-        raise CheckpointError(f"{file}: holds no fine-tuned model weights (a refresh state with 'model')")
-    model.load_model_state(state["model"])
+    try:
+        model.load_refreshed_weights(state)
+    except ValueError as e:
+        raise CheckpointError(f"{file}: {e}") from None
 
 
 class MetricsError(ValueError):

@@ -147,8 +147,8 @@ class Worker:
 
     def reward_state(self) -> dict[str, Any] | None:
         """The state of an image reward that refreshes itself (tensors, for ``torch.save``), else None."""
-        refresher = getattr(self.reward_model, "refresher", None)
-        return None if refresher is None else refresher.state_dict()
+        refresh_state = getattr(self.reward_model, "refresh_state", None)
+        return None if refresh_state is None else refresh_state()
 
     def reward_model_state(self) -> dict[str, torch.Tensor] | None:
         """The weights an image reward that fine-tunes itself scores with now, else None."""
@@ -157,12 +157,12 @@ class Worker:
         return self.reward_model.model_state()  # type: ignore[union-attr]
 
     def set_reward_state(self, state: dict[str, Any] | None) -> None:
-        refresher = getattr(self.reward_model, "refresher", None)
-        if (refresher is None) != (state is None):
-            mine, theirs = ("no", "a") if refresher is None else ("a", "no")
+        refreshes = getattr(self.reward_model, "refresher", None) is not None
+        if refreshes != (state is not None):
+            mine, theirs = ("a", "no") if refreshes else ("no", "a")
             raise ValueError(f"worker {self.worker_id} has {mine} refreshing reward, the checkpoint {theirs} state")
-        if refresher is not None:
-            refresher.load_state_dict(state)
+        if state is not None:
+            self.reward_model.load_refresh_state(state)  # type: ignore[union-attr]
 
     def close(self) -> None:
         self.env.close()

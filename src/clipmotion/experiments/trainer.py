@@ -172,6 +172,8 @@ class TrainConfig:
 
 REFRESH_LOG = "refresh.csv"
 """An on-policy-refreshed image reward's measurements, one row per refresh (in the run folder)."""
+POTENTIAL_REFRESH_LOG = "potential-refresh.csv"
+"""With ψ̂ refresh (``potential_refresh_*`` options of ``motion-image-progress``), ψ̂'s measurements."""
 
 METRIC_FIELDS = (
     "samples", "episodes", "updates", "wall_s",
@@ -261,10 +263,14 @@ def newest_loadable_checkpoint(run: RunDir) -> LoadedCheckpoint | None:
 
 def _with_refresh_log(options: dict[str, Any], run: RunDir) -> dict[str, Any]:
     """The reward options the sampler builds its reward with: an image reward that refreshes
-    (``refresh_every``) logs its measurements to ``RUN_DIR/refresh.csv`` unless told otherwise."""
+    (``refresh_every``) logs its measurements to ``RUN_DIR/refresh.csv``, and one that refreshes ψ̂ too
+    (``potential_refresh_*``) ψ̂'s to ``RUN_DIR/potential-refresh.csv``, unless told otherwise."""
     options = dict(options)
     if "refresh_every" in options and "refresh_log" not in options:
         options["refresh_log"] = str(run.path / REFRESH_LOG)
+    psi = any(k.startswith("potential_refresh_") for k in options)
+    if psi and "refresh_every" in options and "potential_refresh_log" not in options:
+        options["potential_refresh_log"] = str(run.path / POTENTIAL_REFRESH_LOG)
     return options
 
 
@@ -440,6 +446,12 @@ class Trainer:
         self.sampler.set_reward_states(states)
         rows = sorted((row for state in states if state for row in state["history"]), key=lambda r: r["samples"])
         write_log(options["refresh_log"], rows)
+        psi_states = [state["potential"] for state in states if state and state.get("potential")]
+        if psi_states and "potential_refresh_log" in options:
+            from clipmotion.vision.potential_refresh import write_potential_log
+
+            psi_rows = sorted((row for state in psi_states for row in state["history"]), key=lambda r: r["samples"])
+            write_potential_log(options["potential_refresh_log"], psi_rows)
 
     def _restore(self, loaded: LoadedCheckpoint) -> None:
         agent_state, state = loaded.agent_state, loaded.state

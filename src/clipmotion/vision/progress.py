@@ -49,8 +49,12 @@ from clipmotion.envs.wrappers import with_stage_space
 from clipmotion.rewards import StageTracker, Transitions, register_reward
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.checkpoint import ModelCard
-from clipmotion.vision.potential import ImagePotential, load_potential
+from clipmotion.vision.potential import ImagePotential, card_targets, load_potential
+from clipmotion.vision.potential_refresh import PREFIX, PotentialRefresher, potential_refresh_config
 from clipmotion.vision.reward import MotionImageReward, _torch_threads
+
+PSI_KEY = "potential."
+"""Prefix of ψ̂'s weights in :meth:`ImageProgressReward.model_state` (the evaluator's copy takes both)."""
 
 ADVANCES = ("any", "next")
 """How ``motion-image-progress``'s stage follows the labels (its ``advance`` option)."""
@@ -111,6 +115,12 @@ class ImageProgressReward(MotionImageReward):
     forward for good — the agents of ``results/image-potential-40k`` observed a stage ahead of the
     state labeller's on ~90% of their steps and farmed the goal calls that pay at the goal stage.
 
+    ``potential_refresh_steps=S`` (with ``potential`` and ``refresh_every``; also ``potential_refresh_lr``,
+    ``_batch_size``, ``_capacity``, ``_seed``, ``_log``): ψ̂ refreshed on the agent's own frames at each refresh,
+    as the motion model is with ``refresh_steps`` (:mod:`clipmotion.vision.potential_refresh`); the evaluator,
+    ``evaluate`` and ``collect agent:RUN_DIR`` take the tuned ψ̂ with the tuned motion model. Why: ψ̂ is trained
+    on the recipe's episodes, and on push-back its level on the exploited agents' own frames scored R² −1.8 to −4.6.
+
     ``confirm=m`` (1): the stage moves only on the m-th pair in a row on which the rule above would move
     it (:func:`confirm_stage`); one stray call moves nothing. The count lives in the stage observation
     (reset with the episode), not in the observation the agent sees; the reward is still read from the
@@ -133,6 +143,7 @@ class ImageProgressReward(MotionImageReward):
         confirm: int = 1,
         **kw: Any,
     ) -> None:
+        psi_refresh = {k: kw.pop(k) for k in list(kw) if k.startswith(PREFIX)}
         if kw.get("refresh_confidence"):
             raise ValueError(
                 f"{self.name} does not choose its threshold anew at each refresh (got refresh_confidence="
@@ -149,6 +160,10 @@ class ImageProgressReward(MotionImageReward):
                 f"{self.name} option 'confirm' must be a whole number >= 1 (the pairs in a row that move the "
                 f"stage; 1: every one), got {confirm!r}"
             )
+        psi_config = potential_refresh_config(psi_refresh, kw.get("refresh_every"))
+        if psi_config is not None and potential is None:
+            options = sorted(psi_refresh)
+            raise ValueError(f"{self.name}: potential refresh options {options} fine-tune ψ̂: give potential=CKPT")
         if gate is not None:
             if potential is None or advance != "next":
                 raise ValueError(
@@ -192,6 +207,13 @@ class ImageProgressReward(MotionImageReward):
                     f"{card.render.camera!r}, the motion model on {self.render_config.size} px of "
                     f"{self.render_config.camera!r}: both must read the same frames"
                 )
+        self.potential_refresher: PotentialRefresher | None = None
+        """On-policy refresh of ψ̂ (``potential_refresh_steps`` …, :mod:`clipmotion.vision.potential_refresh`)."""
+        if psi_config is not None and self.potential is not None:
+            pair_weight = float(self.potential_card.training.get("config", {}).get("pair_weight", 0.0))
+            self.potential_refresher = PotentialRefresher(
+                self.potential, task, psi_config, targets=card_targets(self.potential_card), pair_weight=pair_weight
+            )
 
     @property
     def stage_dim(self) -> int:
@@ -277,7 +299,60 @@ class ImageProgressReward(MotionImageReward):
             progress = progress + after - before
             if self.gate is not None:  # at the goal stage, `after` is ψ̂_n(o')
                 goal &= after >= self.gate[-1]
+            if self.potential_refresher is not None:  # after ψ̂ paid this batch: a refresh tunes it for the next
+                raw, next_raw = self.split(batch.obs)[0], self.split(batch.next_obs)[0]
+                with _torch_threads(self.threads):
+                    self.potential_refresher.observe(raw, next_raw, frames, next_frames, stage, next_stage)
         return (self.stage_value * progress + self.goal_reward * goal).astype(np.float32)
+
+    @property
+    def fine_tunes(self) -> bool:
+        """Whether on-policy refresh changes the motion model's weights or ψ̂'s."""
+        psi = self.potential_refresher is not None and self.potential_refresher.config.steps > 0
+        return psi or super().fine_tunes
+
+    def model_state(self) -> dict[str, torch.Tensor]:
+        """The motion model's weights and, with ψ̂ refresh, ψ̂'s under ``potential.``."""
+        state = super().model_state()
+        if self.potential_refresher is not None and self.potential is not None:
+            state |= {f"{PSI_KEY}{k}": v for k, v in self.potential.state_dict().items()}
+        return state
+
+    def load_model_state(self, state: dict[str, torch.Tensor]) -> None:
+        psi = {k.removeprefix(PSI_KEY): v for k, v in state.items() if k.startswith(PSI_KEY)}
+        super().load_model_state({k: v for k, v in state.items() if not k.startswith(PSI_KEY)})
+        if psi:
+            if self.potential is None:
+                raise ValueError(f"{self.name}: the weights hold a fine-tuned potential, this reward has none")
+            self.potential.load_state_dict(psi)
+
+    def refresh_state(self) -> dict[str, Any] | None:
+        """The motion model's refresh state and, under ``"potential"``, ψ̂'s."""
+        state = super().refresh_state()
+        if state is not None and self.potential_refresher is not None:
+            state["potential"] = self.potential_refresher.state_dict()
+        return state
+
+    def load_refresh_state(self, state: dict[str, Any]) -> None:
+        mine, theirs = self.potential_refresher is not None, state.get("potential") is not None
+        if mine != theirs:
+            has = ("a", "no") if mine else ("no", "a")
+            raise ValueError(f"{self.name} has {has[0]} potential refresh, the checkpointed refresh state {has[1]}")
+        super().load_refresh_state(state)
+        if self.potential_refresher is not None:
+            self.potential_refresher.load_state_dict(state["potential"])
+
+    def load_refreshed_weights(self, state: dict[str, Any]) -> None:
+        """The motion model's fine-tuned weights (if it was tuned) and ψ̂'s (with ψ̂ refresh)."""
+        psi = (state.get("potential") or {}).get("model")
+        if isinstance(state.get("model"), dict):
+            super().load_refreshed_weights(state)
+        elif psi is None:
+            raise ValueError("holds no fine-tuned model weights (a refresh state with 'model')")
+        if psi is not None:
+            if self.potential is None:
+                raise ValueError(f"holds a fine-tuned potential, and this {self.name} reward has none")
+            self.potential.load_state_dict(psi)
 
     def psi(self, frames: np.ndarray, stage: np.ndarray) -> np.ndarray:
         """``(B,)`` ψ̂ of each frame at its stage (the ``potential`` model's output of that stage)."""

@@ -139,6 +139,22 @@ class _ImageReward:
         """Whether on-policy refresh changes the model's weights (``refresh_steps > 0``)."""
         return self.refresher is not None and self.refresher.config.steps > 0
 
+    def refresh_state(self) -> dict[str, Any] | None:
+        """What a resumed run needs to go on refreshing (:meth:`Refresher.state_dict`); None without refresh."""
+        return None if self.refresher is None else self.refresher.state_dict()
+
+    def load_refresh_state(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`refresh_state` (of a copy of this reward with the same options)."""
+        if self.refresher is None:
+            raise ValueError(f"{self.name}: this reward does not refresh itself, the checkpoint holds a refresh state")
+        self.refresher.load_state_dict(state)
+
+    def load_refreshed_weights(self, state: dict[str, Any]) -> None:
+        """Score with the weights of a checkpointed :meth:`refresh_state` (the fine-tuned ones)."""
+        if not isinstance(state.get("model"), dict):
+            raise ValueError("holds no fine-tuned model weights (a refresh state with 'model')")
+        self.load_model_state(state["model"])
+
     def model_state(self) -> dict[str, torch.Tensor]:
         """The scoring model's weights as they are now (fine-tuned ones, after a refresh)."""
         return self.classifier.model.state_dict()
