@@ -30,7 +30,6 @@ model's refresh state).
 
 from __future__ import annotations
 
-import csv
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -38,9 +37,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from clipmotion.files import atomic_write
 from clipmotion.tasks import TaskSpec
 from clipmotion.vision.potential import ImagePotential, correlation, potential_loss, potential_targets
+from clipmotion.vision.refresh import append_row, check_refresh_counts, write_log
 
 POTENTIAL_REFRESH_FIELDS = (
     "refresh", "samples", "pairs", "psi_mae", "psi_r2", "within_pairs", "within_mae", "within_corr",
@@ -67,12 +66,7 @@ class PotentialRefreshConfig:
     """CSV file the rows are appended to (created with a header)."""
 
     def __post_init__(self) -> None:
-        for name, low in (("every", 1), ("steps", 0), ("batch_size", 1), ("capacity", 1), ("seed", 0)):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < low:
-                raise ValueError(f"potential_refresh_{name} must be an integer >= {low}, got {value!r}")
-        if not isinstance(self.lr, int | float) or isinstance(self.lr, bool) or not self.lr > 0:
-            raise ValueError(f"potential_refresh_lr must be a number > 0, got {self.lr!r}")
+        check_refresh_counts(self, PREFIX)
 
 
 PREFIX = "potential_refresh_"
@@ -151,7 +145,7 @@ class PotentialRefresher:
         self.history.append(row)
         self._pending, self._since = [], 0
         if self.config.log:
-            _write_rows(Path(self.config.log), [row], mode="a", header=not Path(self.config.log).is_file())
+            append_row(self.config.log, row, POTENTIAL_REFRESH_FIELDS)
         return row
 
     def _measure(self, window: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -237,15 +231,4 @@ class PotentialRefresher:
 
 def write_potential_log(path: str | Path, rows: list[dict[str, Any]]) -> None:
     """``path`` anew with a header and ``rows`` (a resumed run's history), atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda tmp: _write_rows(tmp, rows, mode="w", header=True))
-
-
-def _write_rows(path: Path, rows: list[dict[str, Any]], mode: str, header: bool) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open(mode, newline="") as f:
-        w = csv.DictWriter(f, fieldnames=POTENTIAL_REFRESH_FIELDS)
-        if header:
-            w.writeheader()
-        w.writerows(rows)
+    write_log(path, rows, POTENTIAL_REFRESH_FIELDS)

@@ -90,12 +90,7 @@ class RefreshConfig:
     used, so the model's validation episodes stay held out."""
 
     def __post_init__(self) -> None:
-        for name, low in (("every", 1), ("steps", 0), ("batch_size", 1), ("capacity", 1), ("seed", 0)):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < low:
-                raise ValueError(f"refresh_{name} must be an integer >= {low}, got {value!r}")
-        if not isinstance(self.lr, int | float) or isinstance(self.lr, bool) or not self.lr > 0:
-            raise ValueError(f"refresh_lr must be a number > 0, got {self.lr!r}")
+        check_refresh_counts(self, "refresh_")
         if not isinstance(self.confidence, bool):
             raise ValueError(f"refresh_confidence must be true or false, got {self.confidence!r}")
         if not isinstance(self.rehearse, int | float) or isinstance(self.rehearse, bool) or not 0 <= self.rehearse < 1:
@@ -115,6 +110,18 @@ class RefreshConfig:
     def rehearsed_per_batch(self) -> int:
         """Pairs of every fine-tuning batch drawn from the training split (0 without ``rehearse``)."""
         return round(self.rehearse * self.batch_size)
+
+
+def check_refresh_counts(config: Any, prefix: str) -> None:
+    """The settings every refresher has: ``every``, ``steps``, ``batch_size``, ``capacity``, ``seed`` whole
+    numbers (``every``, ``batch_size``, ``capacity`` at least 1) and ``lr`` > 0; an error names the option
+    (``prefix`` + name)."""
+    for name, low in (("every", 1), ("steps", 0), ("batch_size", 1), ("capacity", 1), ("seed", 0)):
+        value = getattr(config, name)
+        if not isinstance(value, int) or isinstance(value, bool) or value < low:
+            raise ValueError(f"{prefix}{name} must be an integer >= {low}, got {value!r}")
+    if not isinstance(config.lr, int | float) or isinstance(config.lr, bool) or not config.lr > 0:
+        raise ValueError(f"{prefix}lr must be a number > 0, got {config.lr!r}")
 
 
 class Refresher:
@@ -303,9 +310,7 @@ class Refresher:
         self.history = [dict(row) for row in state["history"]]
 
     def _write(self, row: dict[str, Any]) -> None:
-        path = Path(self.config.log)  # type: ignore[arg-type]
-        new = not path.is_file()
-        _write_rows(path, [row], mode="a", header=new)
+        append_row(self.config.log, row)  # type: ignore[arg-type]
 
 
 def rehearsal_set(classifier: ImageClassifier, data: str | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -347,18 +352,24 @@ def _columns(frames: np.ndarray) -> list[np.ndarray]:
     return [frames[:, j] for j in range(frames.shape[1])]
 
 
-def write_log(path: str | Path, rows: list[dict[str, Any]]) -> None:
-    """``path`` anew with a header and ``rows`` (a resumed run's history), atomically."""
+def write_log(path: str | Path, rows: list[dict[str, Any]], fields: tuple[str, ...] = REFRESH_FIELDS) -> None:
+    """``path`` anew with a header of ``fields`` and ``rows`` (a resumed run's history), atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda tmp: _write_rows(tmp, rows, mode="w", header=True))
+    atomic_write(path, lambda tmp: _write_rows(tmp, rows, fields, mode="w", header=True))
 
 
-def _write_rows(path: Path, rows: list[dict[str, Any]], mode: str, header: bool) -> None:
-    """``rows`` of the refresh log into ``path`` (opened with ``mode``), its header first if asked."""
+def append_row(path: str | Path, row: dict[str, Any], fields: tuple[str, ...] = REFRESH_FIELDS) -> None:
+    """One row onto a refresh log, the header first if the file is new."""
+    path = Path(path)
+    _write_rows(path, [row], fields, mode="a", header=not path.is_file())
+
+
+def _write_rows(path: Path, rows: list[dict[str, Any]], fields: tuple[str, ...], mode: str, header: bool) -> None:
+    """``rows`` of a refresh log into ``path`` (opened with ``mode``), its header first if asked."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open(mode, newline="") as f:
-        w = csv.DictWriter(f, fieldnames=REFRESH_FIELDS)
+        w = csv.DictWriter(f, fieldnames=fields)
         if header:
             w.writeheader()
         w.writerows(rows)
