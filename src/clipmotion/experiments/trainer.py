@@ -268,7 +268,9 @@ def _with_refresh_log(options: dict[str, Any], run: RunDir) -> dict[str, Any]:
     options = dict(options)
     if "refresh_every" in options and "refresh_log" not in options:
         options["refresh_log"] = str(run.path / REFRESH_LOG)
-    psi = any(k.startswith("potential_refresh_") for k in options)
+    from clipmotion.vision.potential_refresh import PREFIX
+
+    psi = any(k.startswith(PREFIX) for k in options)
     if psi and "refresh_every" in options and "potential_refresh_log" not in options:
         options["potential_refresh_log"] = str(run.path / POTENTIAL_REFRESH_LOG)
     return options

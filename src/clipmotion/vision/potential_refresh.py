@@ -116,14 +116,22 @@ class PotentialRefresher:
 
     def observe(
         self, obs: np.ndarray, next_obs: np.ndarray, frames: np.ndarray, next_frames: np.ndarray,
-        stage: np.ndarray, next_stage: np.ndarray,
+        stage: np.ndarray, next_stage: np.ndarray, psi_hat: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> dict[str, Any] | None:  # fmt: skip
         """Record scored pairs: raw states, their frames and the image stages the agent observed; refresh
-        (and return its row) when ``every`` samples have been scored since the last refresh."""
-        psi = np.stack([potential_targets(self.task, obs, self.targets),
-                        potential_targets(self.task, next_obs, self.targets)], axis=1)  # fmt: skip
+        (and return its row) when ``every`` samples have been scored since the last refresh. ``psi_hat``:
+        ψ̂'s ``(B, n + 1)`` values of both frames as the reward scored them (ψ̂ changes only at a refresh,
+        so they are what the refresh measures); scored here if not given."""
+        n = len(obs)
+        psi = potential_targets(self.task, np.concatenate([obs, next_obs]), self.targets)
+        psi = np.stack([psi[:n], psi[n:]], axis=1)
         pairs = np.stack([np.asarray(frames), np.asarray(next_frames)], axis=1)
-        self._pending.append({"frames": pairs, "psi": psi, "stage": np.asarray(stage), "next": np.asarray(next_stage)})
+        if psi_hat is None:
+            psi_hat = (self.potential.predict(pairs[:, 0]), self.potential.predict(pairs[:, 1]))
+        pred = np.stack([np.asarray(v, dtype=np.float64) for v in psi_hat], axis=1)
+        self._pending.append(
+            {"frames": pairs, "psi": psi, "pred": pred, "stage": np.asarray(stage), "next": np.asarray(next_stage)}
+        )
         self._since += len(psi)
         self._samples += len(psi)
         if self._since >= self.config.every:
@@ -150,8 +158,7 @@ class PotentialRefresher:
 
     def _measure(self, window: dict[str, np.ndarray]) -> dict[str, Any]:
         """ψ̂ against ψ on the window: every frame at every stage, and the within-stage step."""
-        frames, psi = window["frames"], window["psi"]
-        pred = self.potential.predict(frames.reshape(-1, *frames.shape[2:])).reshape(psi.shape).astype(np.float64)
+        psi, pred = window["psi"], window["pred"]
         ss_tot = float(((psi - psi.reshape(-1, psi.shape[-1]).mean(0)) ** 2).sum())
         within = window["stage"] == window["next"]
         rows, k = np.flatnonzero(within), window["stage"][within].astype(np.int64)

@@ -295,14 +295,18 @@ class ImageProgressReward(MotionImageReward):
         progress = next_stage - stage
         if self.potential is not None:
             frames, next_frames = self._frames(batch, "frames", "next_frames")
-            before, after = self.psi_pairs(frames, next_frames, stage, next_stage)
+            values, next_values = self.psi_pair_values(frames, next_frames)
+            rows = np.arange(len(frames))
+            before, after = values[rows, stage.astype(np.int64)], next_values[rows, next_stage.astype(np.int64)]
             progress = progress + after - before
             if self.gate is not None:  # at the goal stage, `after` is ψ̂_n(o')
                 goal &= after >= self.gate[-1]
             if self.potential_refresher is not None:  # after ψ̂ paid this batch: a refresh tunes it for the next
                 raw, next_raw = self.split(batch.obs)[0], self.split(batch.next_obs)[0]
-                with _torch_threads(self.threads):
-                    self.potential_refresher.observe(raw, next_raw, frames, next_frames, stage, next_stage)
+                with _torch_threads(self.threads):  # ψ̂'s values as it paid them: the refresh measures those
+                    self.potential_refresher.observe(
+                        raw, next_raw, frames, next_frames, stage, next_stage, psi_hat=(values, next_values)
+                    )
         return (self.stage_value * progress + self.goal_reward * goal).astype(np.float32)
 
     @property
@@ -354,23 +358,13 @@ class ImageProgressReward(MotionImageReward):
                 raise ValueError(f"holds a fine-tuned potential, and this {self.name} reward has none")
             self.potential.load_state_dict(psi)
 
-    def psi(self, frames: np.ndarray, stage: np.ndarray) -> np.ndarray:
-        """``(B,)`` ψ̂ of each frame at its stage (the ``potential`` model's output of that stage)."""
-        values = self._psi_values(frames)
-        return values[np.arange(len(values)), np.asarray(stage, dtype=np.int64)]
-
-    def psi_pairs(
-        self, frames: np.ndarray, next_frames: np.ndarray, stage: np.ndarray, next_stage: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """ψ̂ of each pair's two frames at their stages, ``(ψ̂_k(o), ψ̂_k'(o'))``. When the pairs are
-        consecutive steps of one episode (each ``o`` the ``o'`` before it, as the sampler's episode
-        batches are), every frame is scored once, not twice."""
+    def psi_pair_values(self, frames: np.ndarray, next_frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(B, n + 1)`` ψ̂ at every stage of each pair's two frames; consecutive pairs of one episode
+        (each ``o`` the ``o'`` before it) score every frame once."""
         if len(frames) > 1 and np.array_equal(frames[1:], next_frames[:-1]):
             values = self._psi_values(np.concatenate([frames, next_frames[-1:]]))
-            rows = np.arange(len(frames))
-            before = values[rows, np.asarray(stage, dtype=np.int64)]
-            return before, values[rows + 1, np.asarray(next_stage, dtype=np.int64)]
-        return self.psi(frames, stage), self.psi(next_frames, next_stage)
+            return values[:-1], values[1:]
+        return self._psi_values(frames), self._psi_values(next_frames)
 
     def _psi_values(self, frames: np.ndarray) -> np.ndarray:
         """``(B, n + 1)`` the potential model's outputs (every stage) for each frame."""
