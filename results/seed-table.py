@@ -23,6 +23,7 @@ from pathlib import Path
 from committed import committed_runs  # results/committed.py
 
 from clipmotion.files import atomic_write
+from clipmotion.tasks import load_task
 
 PROTOCOL = {"episode_steps": 100, "updates_per_episode": 25, "warmup_samples": 5000, "buffer_size": 100000,
             "eval_every": 10000, "eval_episodes": 10, "eval_horizon": 500, "counterfactual_stages": False}  # fmt: skip
@@ -40,7 +41,18 @@ def committed_trials(root: Path, task: str) -> list[Path]:
 
 
 def variant(config: dict) -> str | None:
-    """The trial's row label, or None when it does not follow the grid's protocol."""
+    """The trial's row label, or None when it does not follow the grid's protocol.
+
+    A trial with counterfactual stages (results/crm-500k) follows it when its buffer holds the grid's
+    newest 100K samples once per stage (``buffer_size`` = 100000 × (n + 1)); its row says
+    ``counterfactual_stages=true``."""
+    config = dict(config)
+    crm = config.get("counterfactual_stages") is True
+    if crm:
+        lanes = load_task(config["task"]).n + 1
+        if config.get("buffer_size") != PROTOCOL["buffer_size"] * lanes:
+            return None
+        config.update(counterfactual_stages=False, buffer_size=PROTOCOL["buffer_size"])
     if any(config.get(k) != v for k, v in PROTOCOL.items()) or config.get("backend") not in (None, "inprocess"):
         return None
     agent = config.get("agent", {})
@@ -51,7 +63,7 @@ def variant(config: dict) -> str | None:
     if "model" in options:  # an image reward: not a state trial
         return None
     label = config["reward"] + "".join(f" {k}={_value(v)}" for k, v in sorted(options.items()))
-    return " ".join([label, *changes])
+    return " ".join([label, *changes, *(["counterfactual_stages=true"] if crm else [])])
 
 
 def _value(v: object) -> str:

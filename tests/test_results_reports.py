@@ -217,6 +217,19 @@ def test_pick_place_seed_table_is_regenerated_from_committed_trials():
     assert "default" in rows and not any("/baseline" in r[-1] for r in rows.values())
 
 
+def test_seed_table_takes_counterfactual_trials_with_the_grid_replay_window():
+    """A counterfactual-stages trial (results/crm-500k) follows the grid's protocol when its buffer holds
+    the newest 100K samples once per stage: 5 lanes for pick-place's 4 motions, so 500000 transitions."""
+    variant = results_script("results/seed-table.py").variant
+    config = json.loads((REPO / "results/grid-500k/runs/pick-place-v3/motion-progress/seed0/config.json").read_text())
+    assert variant(config) == "motion-progress"
+    crm = {**config, "counterfactual_stages": True, "buffer_size": 500000}
+    assert variant(crm) == "motion-progress counterfactual_stages=true"
+    assert variant({**crm, "buffer_size": 100000}) is None  # 20K samples a lane: another window
+    assert variant({**config, "reward_options": {"stage_pay": 1.0}, "counterfactual_stages": True,
+                    "buffer_size": 500000}) == "motion-progress stage_pay=1 counterfactual_stages=true"  # fmt: skip
+
+
 def test_image_scoreboard_is_regenerated_from_committed_trials():
     """results/image-100k/scoreboard.md (issue 15's last goal, task by task) comes from the committed
     config.json + metrics.csv files of the image trials and the state trials beside them."""
