@@ -28,9 +28,9 @@ from clipmotion.tasks import load_task
 PROTOCOL = {"episode_steps": 100, "updates_per_episode": 25, "warmup_samples": 5000, "buffer_size": 100000,
             "eval_every": 10000, "eval_episodes": 10, "eval_horizon": 500, "counterfactual_stages": False}  # fmt: skip
 """The 500K grid's trial settings (results/option-trial.sh); a trial with any other is left out."""
-AGENT = {"hidden_dim": 128, "n_step": 3, "std_decay_samples": 100000}
+AGENT = {"n_step": 3, "std_decay_samples": 100000}
 """The grid's agent; a trial with another is left out."""
-AGENT_VARIANTS = {"preact_l2": 0.0}
+AGENT_VARIANTS = {"preact_l2": 0.0, "hidden_dim": 128}
 """Agent options measured as variants of their own: a trial that sets one is a row ``… agent.KEY=VALUE``."""
 GOAL = 0.8
 
