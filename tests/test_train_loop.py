@@ -230,6 +230,10 @@ def test_bad_inputs_give_clear_errors(tmp_path: Path) -> None:
         (["train", "--resume", "{tmp}/missing"], "does not exist"),
         (["evaluate", "{tmp}"], "is not a clipmotion run folder"),
         (["train", "--task", TASK, "--agent", "hiden=3", "--out", "{tmp}/r"], "unknown agent field 'hiden'"),
+        (
+            ["train", "--task", TASK, "--agent", "hidden_dim=256", "--agent", "hidden_dim=128", "--out", "{tmp}/r"],
+            "agent field hidden_dim given twice",
+        ),  # fmt: skip
     ],
 )
 def test_cli_errors_are_one_line_with_status_2(

@@ -62,6 +62,8 @@ def _agent_config(pairs: list[tuple[str, str]]) -> DDPGConfig:
     for key, text in pairs:
         if key not in _AGENT_FLAGS:
             raise ValueError(f"unknown agent field {key!r}; known: {', '.join(_AGENT_FLAGS)}")
+        if key in values:  # a script's option and its fixed flag: neither may silently win
+            raise ValueError(f"agent field {key} given twice (--agent {key}=…): give it once")
         if _AGENT_FLAGS[key] in ("str", str):  # precision=bf16: a bare word, not JSON
             values[key] = text
             continue
