@@ -126,3 +126,36 @@ def test_continuing_a_trial_needs_its_checkpoint(fake_cli, tmp_path):
     missing = subprocess.run([*cont, gone], cwd=REPO, capture_output=True, text=True)
     assert missing.returncode == 2 and "no checkpoints/latest" in missing.stderr
     assert not (REPO / "results/image-200k/measure/runs/drawer-open-v3").exists()
+
+
+def option_trial(fake_cli: Path, out: Path, option: str, reward: str = "motion-progress") -> list[str]:
+    """The train command ``results/option-trial.sh`` builds (the fake CLI prints it and fails: no commit)."""
+    done = subprocess.run(
+        ["bash", "results/option-trial.sh", str(out), option, "pick-place-v3", "0", "500000", reward],
+        cwd=REPO, capture_output=True, text=True, env={"PATH": "/usr/bin:/bin", "CLIPMOTION": str(fake_cli)},
+    )  # fmt: skip
+    assert done.returncode == 1 and done.stdout.startswith("train\n"), done.stderr
+    return done.stdout.splitlines()
+
+
+def flag_values(args: list[str], flag: str) -> list[str]:
+    return [a for p, a in zip(args[:-1], args[1:], strict=True) if p == flag]
+
+
+def test_option_trial_keeps_the_grid_agent_unless_an_option_replaces_it(fake_cli, tmp_path):
+    """results/option-trial.sh: reward options pass through; an agent option replaces the grid's value of
+    that field (results/width-500k: hidden 256) rather than being given beside it."""
+    plain = option_trial(fake_cli, tmp_path, "stage_pay=1")
+    assert flag_values(plain, "--reward-option") == ["stage_pay=1"]
+    assert sorted(flag_values(plain, "--agent")) == ["hidden_dim=128", "n_step=3", "std_decay_samples=100000"]
+    assert flag_values(plain, "--buffer-size") == ["100000"] and "--counterfactual-stages" not in plain
+    wide = option_trial(fake_cli, tmp_path, "agent.hidden_dim=256", "default")
+    assert sorted(flag_values(wide, "--agent")) == ["hidden_dim=256", "n_step=3", "std_decay_samples=100000"]
+    assert flag_values(wide, "--reward") == ["default"]
+
+
+def test_option_trial_counterfactual_stages_keep_the_grid_window_per_lane(fake_cli, tmp_path):
+    """results/crm-500k: the buffer holds the newest 100K samples once per stage, 5 lanes on pick-place."""
+    crm = option_trial(fake_cli, tmp_path, "counterfactual_stages=true")
+    assert "--counterfactual-stages" in crm and flag_values(crm, "--buffer-size") == ["500000"]
+    assert flag_values(crm, "--reward-option") == []

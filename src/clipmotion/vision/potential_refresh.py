@@ -116,18 +116,16 @@ class PotentialRefresher:
 
     def observe(
         self, obs: np.ndarray, next_obs: np.ndarray, frames: np.ndarray, next_frames: np.ndarray,
-        stage: np.ndarray, next_stage: np.ndarray, psi_hat: tuple[np.ndarray, np.ndarray] | None = None,
+        stage: np.ndarray, next_stage: np.ndarray, psi_hat: tuple[np.ndarray, np.ndarray],
     ) -> dict[str, Any] | None:  # fmt: skip
         """Record scored pairs: raw states, their frames and the image stages the agent observed; refresh
         (and return its row) when ``every`` samples have been scored since the last refresh. ``psi_hat``:
         ψ̂'s ``(B, n + 1)`` values of both frames as the reward scored them (ψ̂ changes only at a refresh,
-        so they are what the refresh measures); scored here if not given."""
+        so they are what the refresh measures)."""
         n = len(obs)
         psi = potential_targets(self.task, np.concatenate([obs, next_obs]), self.targets)
         psi = np.stack([psi[:n], psi[n:]], axis=1)
         pairs = np.stack([np.asarray(frames), np.asarray(next_frames)], axis=1)
-        if psi_hat is None:
-            psi_hat = (self.potential.predict(pairs[:, 0]), self.potential.predict(pairs[:, 1]))
         pred = np.stack([np.asarray(v, dtype=np.float64) for v in psi_hat], axis=1)
         self._pending.append(
             {"frames": pairs, "psi": psi, "pred": pred, "stage": np.asarray(stage), "next": np.asarray(next_stage)}
