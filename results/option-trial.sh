@@ -6,7 +6,9 @@
 # agent option when KEY starts with "agent." (`agent.preact_l2=0.01` -> `--agent preact_l2=0.01`;
 # `agent.hidden_dim=256` replaces the grid's width), or `counterfactual_stages=true`
 # (`--counterfactual-stages`, the buffer then holding the newest 100K samples once per stage:
-# 100000 x (n + 1) transitions); REWARD is motion-progress unless given. Several options:
+# 100000 x (n + 1) transitions), or `warmup_policy=NAME` (`--warmup-policy NAME`: the warm-up's 5K
+# samples acted by the scripted expert, `noisy` or `expert`, instead of uniform random actions);
+# REWARD is motion-progress unless given. Several options:
 # KEY=VALUE,KEY=VALUE. A trial there with its checkpoints is continued to STEPS
 # (an extended run equals an uninterrupted one, tests/test_train_resume.py); else it starts from
 # nothing. The finished trial's config.json + metrics.csv is committed at once, under the grid's
@@ -26,6 +28,7 @@ for one in "${OPTIONS[@]}"; do
     counterfactual_stages=true)
       FLAG+=(--counterfactual-stages)
       LANES=$("${PYTHON:-$ROOT/.venv/bin/python}" -c 'import sys; from clipmotion.tasks import load_task; print(load_task(sys.argv[1]).n + 1)' "$TASK") ;;
+    warmup_policy=*) FLAG+=(--warmup-policy "${one#*=}") ;;
     *) FLAG+=(--reward-option "$one") ;;
   esac
 done

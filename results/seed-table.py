@@ -45,7 +45,8 @@ def variant(config: dict) -> str | None:
 
     A trial with counterfactual stages (results/crm-500k) follows it when its buffer holds the grid's
     newest 100K samples once per stage (``buffer_size`` = 100000 × (n + 1)); its row says
-    ``counterfactual_stages=true``."""
+    ``counterfactual_stages=true``. A scripted warm-up (``warmup_policy`` other than ``random``,
+    results/warmup-500k) is a variant of its own, ``… warmup_policy=noisy``."""
     config = dict(config)
     crm = config.get("counterfactual_stages") is True
     if crm:
@@ -63,6 +64,8 @@ def variant(config: dict) -> str | None:
     if "model" in options:  # an image reward: not a state trial
         return None
     label = config["reward"] + "".join(f" {k}={_value(v)}" for k, v in sorted(options.items()))
+    warmup = config.get("warmup_policy", "random")  # trials from before the field: uniform
+    changes += [f"warmup_policy={warmup}"] if warmup != "random" else []
     return " ".join([label, *changes, *(["counterfactual_stages=true"] if crm else [])])
 
 

@@ -230,6 +230,8 @@ def test_seed_table_takes_counterfactual_trials_with_the_grid_replay_window():
     assert variant({**crm, "buffer_size": 100000}) is None  # 20K samples a lane: another window
     assert variant({**config, "reward_options": {"stage_pay": 1.0}, "counterfactual_stages": True,
                     "buffer_size": 500000}) == "motion-progress stage_pay=1 counterfactual_stages=true"  # fmt: skip
+    assert variant({**config, "warmup_policy": "noisy"}) == "motion-progress warmup_policy=noisy"  # warmup-500k
+    assert variant({**config, "warmup_policy": "random"}) == "motion-progress"
 
 
 def test_image_scoreboard_is_regenerated_from_committed_trials():

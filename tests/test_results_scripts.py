@@ -159,3 +159,10 @@ def test_option_trial_counterfactual_stages_keep_the_grid_window_per_lane(fake_c
     crm = option_trial(fake_cli, tmp_path, "counterfactual_stages=true")
     assert "--counterfactual-stages" in crm and flag_values(crm, "--buffer-size") == ["500000"]
     assert flag_values(crm, "--reward-option") == []
+
+
+def test_option_trial_takes_a_scripted_warm_up(fake_cli, tmp_path):
+    """results/warmup-500k: ``warmup_policy=noisy`` is the trainer's flag, not a reward option."""
+    warm = option_trial(fake_cli, tmp_path, "warmup_policy=noisy", "default")
+    assert flag_values(warm, "--warmup-policy") == ["noisy"] and flag_values(warm, "--reward-option") == []
+    assert flag_values(warm, "--buffer-size") == ["100000"] and flag_values(warm, "--warmup") == ["5000"]

@@ -9,7 +9,7 @@ from typing import Any
 
 from clipmotion.agents import DDPGConfig
 from clipmotion.cli.config_flags import add_config_flags, config_values
-from clipmotion.experiments.sampling import BACKENDS
+from clipmotion.experiments.sampling import BACKENDS, WARMUP_POLICIES
 from clipmotion.experiments.trainer import TrainConfig, Trainer
 from clipmotion.rewards import option_value
 
@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         TrainConfig,
         skip=_NOT_FLAGS,
         flags={"warmup_samples": ["--warmup"]},
-        choices={"backend": BACKENDS},
+        choices={"backend": BACKENDS, "warmup_policy": WARMUP_POLICIES},
     )
     p.add_argument(
         "--reward-option",

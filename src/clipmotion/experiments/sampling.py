@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from clipmotion.agents import DDPGAgent, DDPGConfig
+from clipmotion.data.policies import make_policy, start_episode
 from clipmotion.envs import make_env
 from clipmotion.envs.contacts import use_fast_contacts
 from clipmotion.envs.episode import run_episode
@@ -27,6 +28,9 @@ from clipmotion.rewards import Transitions
 from clipmotion.seeds import derived_seed
 
 BACKENDS = ("inprocess", "ray")
+WARMUP_POLICIES = ("random", "noisy", "expert")
+"""Who acts during the warm-up: uniform random actions (the paper's), or the task's scripted
+expert with noise (:class:`~clipmotion.data.policies.NoisyExpertPolicy`) or without."""
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,8 @@ class WorkerSpec:
     torch_threads: int = 1
     track_stage: bool = False
     """Append the task's stage to the observations (rewards with ``stage_dim > 0``)."""
+    warmup_policy: str = "random"
+    """Who acts while no actor is given (the warm-up): one of :data:`WARMUP_POLICIES`."""
 
 
 @dataclass(frozen=True)
@@ -100,13 +106,24 @@ class Worker:
             actor_only=True,
         )
         self.rng = np.random.default_rng(derived_seed(spec.seed, worker_id, 3))
+        self.warmup = None if spec.warmup_policy == "random" else make_policy(spec.warmup_policy, env.task, self.rng)
+        """The scripted warm-up policy (it reads raw states, draws its noise from ``rng``); None: uniform."""
+        self.raw_dim = env.task.obs_dim
+        """Width of the raw state; a tracked stage's one-hot comes after it."""
 
     def collect(self, actor_state: dict[str, torch.Tensor] | None, step: int) -> EpisodeData:
-        """One episode: uniform random actions when ``actor_state`` is None, else π + noise."""
+        """One episode: the warm-up's actions when ``actor_state`` is None (uniform random, or the
+        scripted ``warmup_policy``), else π + noise."""
         if actor_state is not None:
             self.policy.load_actor_state(actor_state)
         seed = int(self.rng.integers(2**31))  # drawn before the episode's random actions, from the same rng
-        if actor_state is None:
+        if actor_state is None and self.warmup is not None:
+            warmup, raw = self.warmup, self.raw_dim
+            start_episode(warmup)
+
+            def act(obs: np.ndarray, _t: int) -> np.ndarray:
+                return warmup.act(obs[:raw])
+        elif actor_state is None:
             low, high = self.env.action_space.low, self.env.action_space.high
 
             def act(_obs: np.ndarray, _t: int) -> np.ndarray:

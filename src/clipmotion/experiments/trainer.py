@@ -42,7 +42,7 @@ from clipmotion.experiments.run_dir import (
     load_reward_state,
     read_checkpoint_file,
 )
-from clipmotion.experiments.sampling import BACKENDS, EpisodeData, WorkerSpec, make_sampler
+from clipmotion.experiments.sampling import BACKENDS, WARMUP_POLICIES, EpisodeData, WorkerSpec, make_sampler
 from clipmotion.rewards import (
     RewardModel,
     counterfactual_lanes,
@@ -80,6 +80,9 @@ class TrainConfig:
     """Gradient updates after each collected episode (once the warm-up is over)."""
     warmup_samples: int = 5_000
     """Samples of uniform random actions before the agent acts and updates."""
+    warmup_policy: str = "random"
+    """Who acts during the warm-up: ``random`` (uniform actions, the paper's), ``noisy`` (the
+    task's scripted Metaworld expert with Gaussian and random-action noise) or ``expert``."""
     batch_size: int = 256
     """Transitions per update."""
     buffer_size: int = 0
@@ -129,6 +132,8 @@ class TrainConfig:
             raise ValueError(f"episode_steps must be <= {METAWORLD_HORIZON}, got {self.episode_steps}")
         _int("updates_per_episode", self.updates_per_episode, 0)
         _int("warmup_samples", self.warmup_samples, 0)
+        if self.warmup_policy not in WARMUP_POLICIES:
+            raise ValueError(f"unknown warmup_policy {self.warmup_policy!r}; allowed: {', '.join(WARMUP_POLICIES)}")
         _int("batch_size", self.batch_size, 1)
         _int("buffer_size", self.buffer_size, 0)
         _int("eval_every", self.eval_every, 1)
@@ -357,6 +362,7 @@ class Trainer:
             render=_render_for(self.reward_model, cfg) if needs_frames else None,
             torch_threads=cfg.torch_threads,
             track_stage=stage_dim(self.reward_model) > 0,
+            warmup_policy=cfg.warmup_policy,
         )
         obs_dim, action_dim = self.task.obs_dim + stage_dim(self.reward_model), ACTION_DIM
         self.lanes = _lanes(cfg, self.reward_model, self.task)
