@@ -287,6 +287,11 @@ def test_split_by_a_field_added_later_reads_its_old_value_from_runs_without_it(t
     assert sorted(r for _, r in groups) == ["default (preact_l2=0.0)", "default (preact_l2=0.01)"]
     with pytest.raises(ReportError, match=r"no field 'agent.n_step' to split by"):
         load_groups(root, split=("agent.n_step",))  # its default changed: no guess
+    new = root / "new" / "pick-place-v3" / "default" / "seed0"
+    config = json.loads((new / "config.json").read_text())
+    (new / "config.json").write_text(json.dumps({**config, "warmup_policy": "noisy"}))  # results/warmup-500k
+    groups = load_groups(root, split=("warmup_policy",))
+    assert sorted(r for _, r in groups) == ["default (warmup_policy=noisy)", "default (warmup_policy=random)"]
 
 
 def test_report_cli_parses_split_fields():

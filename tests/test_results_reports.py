@@ -215,7 +215,8 @@ def test_pick_place_seed_table_is_regenerated_from_committed_trials():
     rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in tables(text)[2:]}
     assert rows["motion-progress"][1:7] == ["1.0", "0.9", "0.1", "0.4", "0.0", "1.0"]  # grid-500k, six seeds
     assert "default" in rows and not any("/baseline" in r[-1] for r in rows.values())
-    assert rows["motion-progress agent.hidden_dim=256"][3] == "0.8 (300K)"  # width-500k: seed 2, stopped at 300K
+    assert rows["motion-progress agent.hidden_dim=256"][3:6] == ["0.8", "", "0.0 (300K)"]  # width-500k: seed 2 to 500K
+    assert rows["motion-progress warmup_policy=noisy"][3] == "0.8" and rows["default warmup_policy=noisy"][3] == "1.0"
     assert rows["motion-progress counterfactual_stages=true"][1:3] == ["0.0", "0.0"]  # crm-500k
 
 

@@ -65,9 +65,10 @@ class Group:
         return np.array(points), values
 
 
-ABSENT_MEANS: dict[str, Any] = {"agent.preact_l2": 0.0}
+ABSENT_MEANS: dict[str, Any] = {"agent.preact_l2": 0.0, "warmup_policy": "random"}
 """Config fields added after runs were written, with the value that every run written without the
-field had in effect (a run from before ``DDPGConfig.preact_l2`` had no pre-tanh penalty), so that
+field had in effect (a run from before ``DDPGConfig.preact_l2`` had no pre-tanh penalty, one from
+before ``TrainConfig.warmup_policy`` a uniform random warm-up), so that
 old and new runs can be split by them. Not every field qualifies: ``agent.n_step``'s default
 changed from 1 to 3, so an old run without it is an error to split by, not a guess."""
 
