@@ -70,3 +70,13 @@ def test_the_trainer_gives_its_workers_the_warm_up_policy_and_rejects_an_unknown
     assert TrainConfig.from_dict(cfg.to_dict()).warmup_policy == "expert"  # config.json keeps it
     with pytest.raises(ValueError, match=r"unknown warmup_policy 'demo'; allowed: random, noisy, expert"):
         TrainConfig(task="pick-place-v3", warmup_policy="demo")
+
+
+def test_a_scripted_warm_up_on_a_task_without_an_expert_is_refused_before_the_run_folder(tmp_path, monkeypatch) -> None:
+    import metaworld.policies
+
+    monkeypatch.delitem(metaworld.policies.ENV_POLICY_MAP, "pick-place-v3")
+    cfg = TrainConfig(task="pick-place-v3", reward="default", steps=200, warmup_policy="noisy")
+    with pytest.raises(ValueError, match="Metaworld has no scripted expert for 'pick-place-v3'"):
+        Trainer.create(cfg, tmp_path / "run")
+    assert not (tmp_path / "run").exists()

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from clipmotion.agents import Batch, DDPGAgent, DDPGConfig
+from clipmotion.data.policies import ExpertPolicy
 from clipmotion.envs import ACTION_DIM, METAWORLD_HORIZON, PAPER_EPISODE_STEPS, RenderConfig
 from clipmotion.experiments.evaluation import Evaluator
 from clipmotion.experiments.replay import ReplayBuffer
@@ -79,7 +80,8 @@ class TrainConfig:
     updates_per_episode: int = 25
     """Gradient updates after each collected episode (once the warm-up is over)."""
     warmup_samples: int = 5_000
-    """Samples of uniform random actions before the agent acts and updates."""
+    """Samples acted by the warm-up (``warmup_policy``: uniform random actions unless set) before
+    the agent acts and updates."""
     warmup_policy: str = "random"
     """Who acts during the warm-up: ``random`` (uniform actions, the paper's), ``noisy`` (the
     task's scripted Metaworld expert with Gaussian and random-action noise) or ``expert``."""
@@ -397,6 +399,8 @@ class Trainer:
         model = build_reward(config.reward, task, config.reward_options)  # fail before
         _lanes(config, model, task)  # creating the folder
         _syncs_stage_model(config, model)
+        if config.warmup_policy != "random":
+            ExpertPolicy(task)  # a task without a scripted expert: refused here, not by the worker
         if model.needs_frames:
             _render_for(model, config)
         run = RunDir.create(out, config.to_dict())
