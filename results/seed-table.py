@@ -65,7 +65,8 @@ def variant(config: dict) -> str | None:
         return None
     label = config["reward"] + "".join(f" {k}={_value(v)}" for k, v in sorted(options.items()))
     warmup = config.get("warmup_policy", "random")  # trials from before the field: uniform
-    changes += [f"warmup_policy={warmup}"] if warmup != "random" else []
+    if warmup != "random":
+        changes.append(f"warmup_policy={warmup}")
     return " ".join([label, *changes, *(["counterfactual_stages=true"] if crm else [])])
 
 
